@@ -1,0 +1,175 @@
+"""PortedBehaviour: the base of every tree node with ports, and the lifecycle rules they share.
+
+Lifecycle (py_trees'): ``initialise`` on leaving IDLE, ``update`` each tick, ``terminate`` on
+SUCCESS, FAILURE or halt. Subclasses implement ``start()``, ``step() -> Status`` and, where a
+halt must stop hardware, ``halt()``. The base class turns every exception into FAILURE with a
+reason ("node/path: why") written to ``/failure_reason``: no exception escapes the tree.
+"""
+
+from __future__ import annotations
+
+import traceback
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import py_trees
+from py_trees.common import Access, Status
+
+from placing_bt import blackboard
+from placing_bt.ports import Direction, Port, check_value
+from placing_bt.robot import Robot
+
+
+@dataclass(frozen=True)
+class Literal:
+    value: Any
+
+
+@dataclass(frozen=True)
+class Reference:
+    key: str  # absolute blackboard key, e.g. "/place_1/method"
+
+
+Binding = Literal | Reference
+
+
+class NodeFailure(Exception):
+    """Raised inside a node to end its tick with FAILURE and the given reason."""
+
+
+def scoped_key(scope: str, key: str) -> str:
+    """The absolute blackboard key of ``key`` in the subtree ``scope`` ("/" is the root)."""
+    return f"{scope.rstrip('/')}/{key}"
+
+
+class PortedBehaviour(py_trees.behaviour.Behaviour):
+    """A py_trees behaviour whose inputs and outputs are typed ports bound by the tree file."""
+
+    PORTS: ClassVar[tuple[Port, ...]] = ()
+    CATEGORY: ClassVar[str] = "Action"  # Action | Condition (for the Groot palette)
+
+    def __init__(self, name: str, bindings: Mapping[str, Binding] | None = None,
+                 scope: str = "/") -> None:
+        super().__init__(name=name)
+        self.scope = scope
+        self.robot: Robot | None = None
+        self._bindings = self._complete_bindings(dict(bindings or {}))
+        self._pending_failure: str | None = None
+        self._client = py_trees.blackboard.Client(name=f"{scope}:{name}")
+        for port in self.PORTS:
+            binding = self._bindings.get(port.name)
+            if isinstance(binding, Reference):
+                access = Access.WRITE if port.direction is not Direction.INPUT else Access.READ
+                self._client.register_key(binding.key, access=access)
+
+    @classmethod
+    def port(cls, name: str) -> Port:
+        for port in cls.PORTS:
+            if port.name == name:
+                return port
+        raise KeyError(f"{cls.__name__} has no port '{name}'")
+
+    def _complete_bindings(self, bindings: dict[str, Binding]) -> dict[str, Binding]:
+        """Unbound inputs take their default; unbound outputs write the same-named scope key."""
+        for port in self.PORTS:
+            if port.name in bindings:
+                continue
+            if port.direction is Direction.OUTPUT:
+                bindings[port.name] = Reference(scoped_key(self.scope, port.name))
+            elif port.default is not None:
+                bindings[port.name] = Literal(port.default)
+            else:
+                raise ValueError(f"{type(self).__name__} '{self.name}': required port "
+                                 f"'{port.name}' is not set")
+        return bindings
+
+    # --- ports ---------------------------------------------------------------------------
+    def get(self, name: str) -> Any:
+        """The value of input port ``name``: its literal, or the blackboard key it names."""
+        binding = self._bindings[name]
+        if isinstance(binding, Literal):
+            return binding.value
+        try:
+            value = self._client.get(binding.key)
+        except KeyError:
+            raise NodeFailure(f"port '{name}' reads {{{blackboard.leaf_name(binding.key)}}} "
+                              "but no node has written it") from None
+        return check_value(self.port(name), value)
+
+    def set(self, name: str, value: Any) -> None:
+        """Write output port ``name`` (checked against the blackboard schema)."""
+        binding = self._bindings[name]
+        if isinstance(binding, Reference):
+            self._client.set(binding.key, blackboard.validate(binding.key, value))
+
+    def binding(self, name: str) -> Binding:
+        return self._bindings[name]
+
+    # --- paths and failures --------------------------------------------------------------
+    @property
+    def path(self) -> str:
+        names = []
+        node: py_trees.behaviour.Behaviour | None = self
+        while node is not None:
+            names.append(node.name)
+            node = node.parent
+        return "/".join(reversed(names))
+
+    def fail(self, why: str) -> Status:
+        reason = f"{self.path}: {why}"
+        self.feedback_message = why
+        blackboard.record_failure(reason)
+        return Status.FAILURE
+
+    # --- py_trees lifecycle --------------------------------------------------------------
+    def setup(self, **kwargs: Any) -> None:
+        self.robot = kwargs.get("robot", self.robot)
+
+    def initialise(self) -> None:
+        self._pending_failure = None
+        self.feedback_message = ""
+        try:
+            self.start()
+        except NodeFailure as failure:
+            self._pending_failure = str(failure)
+        except Exception as error:  # noqa: BLE001 - a node never lets an exception escape
+            self._pending_failure = _describe(error)
+
+    def update(self) -> Status:
+        if self._pending_failure is not None:
+            return self.fail(self._pending_failure)
+        try:
+            return self.step()
+        except NodeFailure as failure:
+            return self.fail(str(failure))
+        except Exception as error:  # noqa: BLE001
+            return self.fail(_describe(error))
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status is Status.INVALID and self.status is Status.RUNNING:
+            try:
+                self.halt()
+            except Exception as error:  # noqa: BLE001
+                blackboard.record_failure(f"{self.path}: halt raised {_describe(error)}")
+
+    # --- what subclasses implement -------------------------------------------------------
+    def start(self) -> None:
+        """Called when the node leaves IDLE (read ports, latch the start time)."""
+
+    def step(self) -> Status:
+        raise NotImplementedError
+
+    def halt(self) -> None:
+        """Called when the node is halted while RUNNING: stop what it commanded."""
+
+    def require_robot(self) -> Robot:
+        if self.robot is None:
+            raise NodeFailure("no robot: call tree.setup(robot=...) before ticking")
+        return self.robot
+
+
+def _describe(error: Exception) -> str:
+    frame = traceback.extract_tb(error.__traceback__)[-1] if error.__traceback__ else None
+    where = f" at {frame.filename.rsplit('/', 1)[-1]}:{frame.lineno}" if frame else ""
+    return f"raised {type(error).__name__}: {error}{where}"

@@ -1,0 +1,210 @@
+"""The object catalogue: objects as data (TOML), validated, and their shapes in PyBullet.
+
+``load_catalogue()`` reads ``sim_world/objects.toml`` and any user files; every error names the
+file, the entry and the field. ``ObjectSpec.signed_distance`` gives the analytic signed distance
+of points in the object frame for boxes and cylinders (the Myrmex model samples it per taxel).
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+CATALOGUE = Path(__file__).with_name("objects.toml")
+SHAPES = ("box", "cylinder", "mesh")
+FACES = ("-z", "+z", "-x", "+x", "-y", "+y")
+MAX_GRASP_WIDTH = 0.088  # the fingers open to 2 x 45 mm; leave 1 mm per side
+
+
+class ObjectFileError(ValueError):
+    """An invalid object file: names the file, the entry and the field."""
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    name: str
+    shape: str
+    size: tuple[float, float, float]  # bounding box in the object frame, m
+    mass: float
+    friction: float
+    placing_face: str = "-z"
+    com_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    grasp_offset: float = 0.0
+    colour: tuple[float, float, float] = (0.6, 0.6, 0.6)
+    radius: float = 0.0
+    mesh: Path | None = None
+    mesh_scale: float = 1.0
+    source: str = ""
+    origin: str = field(default="", compare=False)
+
+    @property
+    def grasp_width(self) -> float:
+        return self.size[1]
+
+    @property
+    def R_object_placing(self) -> np.ndarray:
+        """The placing frame in the object frame: its z is the placing face's inward normal."""
+        axis = {"x": 0, "y": 1, "z": 2}[self.placing_face[1]]
+        outward = np.zeros(3)
+        outward[axis] = -1.0 if self.placing_face[0] == "-" else 1.0
+        z = -outward
+        helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        x = helper - z * (helper @ z)
+        x /= np.linalg.norm(x)
+        return np.column_stack([x, np.cross(z, x), z])
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance (m, < 0 inside) of (N, 3) points in the object frame."""
+        if self.shape == "box":
+            return _box_sdf(points, np.asarray(self.size) / 2)
+        if self.shape == "cylinder":
+            return _cylinder_sdf(points, self.radius, self.size[2] / 2)
+        raise ValueError(f"object '{self.name}': a mesh has no analytic distance; cast rays")
+
+
+def _box_sdf(points: np.ndarray, half: np.ndarray) -> np.ndarray:
+    q = np.abs(points) - half
+    outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
+    inside = np.minimum(q.max(axis=1), 0.0)
+    return outside + inside
+
+
+def _cylinder_sdf(points: np.ndarray, radius: float, half_height: float) -> np.ndarray:
+    radial = np.hypot(points[:, 0], points[:, 1]) - radius
+    axial = np.abs(points[:, 2]) - half_height
+    outside = np.hypot(np.maximum(radial, 0.0), np.maximum(axial, 0.0))
+    inside = np.minimum(np.maximum(radial, axial), 0.0)
+    return outside + inside
+
+
+class Catalogue(dict[str, ObjectSpec]):
+    def get_object(self, name: str) -> ObjectSpec:
+        if name in self:
+            return self[name]
+        close = difflib.get_close_matches(name, list(self), n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        raise KeyError(f"unknown object '{name}'{hint}; known: {', '.join(sorted(self))}")
+
+
+def load_catalogue(extra_files: Iterable[Path | str] = ()) -> Catalogue:
+    """The shipped catalogue plus user files (later files may add or replace objects)."""
+    catalogue = Catalogue()
+    for path in (CATALOGUE, *map(Path, extra_files)):
+        for spec in read_object_file(path):
+            catalogue[spec.name] = spec
+    return catalogue
+
+
+def read_object_file(path: Path | str) -> list[ObjectSpec]:
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ObjectFileError(f"{path}: no such object file") from None
+    except tomllib.TOMLDecodeError as error:
+        raise ObjectFileError(f"{path}: not valid TOML: {error}") from None
+    entries = data.get("object")
+    if not isinstance(entries, list) or not entries:
+        raise ObjectFileError(f"{path}: expected one or more [[object]] tables")
+    specs = [_parse_entry(path, index, entry) for index, entry in enumerate(entries, start=1)]
+    names = [spec.name for spec in specs]
+    for name in names:
+        if names.count(name) > 1:
+            raise ObjectFileError(f"{path}: object '{name}' is defined twice")
+    return specs
+
+
+_KNOWN_FIELDS = {"name", "shape", "size", "radius", "height", "mass", "friction", "placing_face",
+                 "com_offset", "grasp_offset", "colour", "mesh", "scale", "source"}
+
+
+class _Entry:
+    """Reads typed fields of one [[object]] table; errors name file, entry and field."""
+
+    def __init__(self, path: Path, index: int, data: dict) -> None:
+        self.path, self.data = path, data
+        self.label = f"object #{index}" + (f" '{data['name']}'" if "name" in data else "")
+
+    def error(self, key: str, why: str) -> ObjectFileError:
+        return ObjectFileError(f"{self.path}: {self.label}, field '{key}': {why}")
+
+    def number(self, key: str, *, default: float | None = None, positive: bool = True) -> float:
+        if key not in self.data:
+            if default is None:
+                raise self.error(key, "missing")
+            return default
+        value = self.data[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(key, f"expected a number, got {value!r}")
+        if not math.isfinite(value) or (positive and value <= 0):
+            raise self.error(key, f"expected a {'positive ' if positive else ''}finite number, "
+                                  f"got {value!r}")
+        return float(value)
+
+    def vector(self, key: str, *, default: tuple[float, ...] | None = None,
+               positive: bool = False) -> tuple[float, float, float]:
+        if key not in self.data and default is not None:
+            return default  # type: ignore[return-value]
+        value = self.data.get(key)
+        if (not isinstance(value, list) or len(value) != 3
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                           and math.isfinite(v) for v in value)):
+            raise self.error(key, f"expected 3 finite numbers, got {value!r}")
+        if positive and min(value) <= 0:
+            raise self.error(key, f"expected positive sizes, got {value!r}")
+        return tuple(float(v) for v in value)  # type: ignore[return-value]
+
+    def text(self, key: str, *, default: str | None = None,
+             choices: tuple[str, ...] = ()) -> str:
+        value = self.data.get(key, default)
+        if not isinstance(value, str) or not value:
+            raise self.error(key, "missing" if value is None else f"expected text, got {value!r}")
+        if choices and value not in choices:
+            raise self.error(key, f"{value!r} is not one of {', '.join(choices)}")
+        return value
+
+
+def _parse_entry(path: Path, index: int, data: object) -> ObjectSpec:
+    if not isinstance(data, dict):
+        raise ObjectFileError(f"{path}: object #{index}: expected a table")
+    entry = _Entry(path, index, data)
+    for key in data:
+        if key not in _KNOWN_FIELDS:
+            close = difflib.get_close_matches(key, sorted(_KNOWN_FIELDS), n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise entry.error(key, f"unknown field{hint}")
+    shape = entry.text("shape", choices=SHAPES)
+    radius, mesh, scale = 0.0, None, 1.0
+    if shape == "cylinder":
+        radius = entry.number("radius")
+        size = (2 * radius, 2 * radius, entry.number("height"))
+    else:
+        size = entry.vector("size", positive=True)
+    if shape == "mesh":
+        mesh = (path.parent / entry.text("mesh")).resolve()
+        if not mesh.is_file():
+            raise entry.error("mesh", f"no such file {mesh}")
+        scale = entry.number("scale", default=1.0)
+    if size[1] > MAX_GRASP_WIDTH:
+        raise entry.error("size" if shape != "cylinder" else "radius",
+                          f"grasp width {size[1] * 1000:.0f} mm exceeds the gripper's "
+                          f"{MAX_GRASP_WIDTH * 1000:.0f} mm")
+    com = entry.vector("com_offset", default=(0.0, 0.0, 0.0))
+    if any(abs(c) > s / 2 for c, s in zip(com, size)):
+        raise entry.error("com_offset", f"{com} lies outside the object")
+    return ObjectSpec(
+        name=entry.text("name"), shape=shape, size=size, radius=radius,
+        mass=entry.number("mass"), friction=entry.number("friction"),
+        placing_face=entry.text("placing_face", default="-z", choices=FACES),
+        com_offset=com,
+        grasp_offset=entry.number("grasp_offset", default=0.0, positive=False),
+        colour=entry.vector("colour", default=(0.6, 0.6, 0.6)),
+        mesh=mesh, mesh_scale=scale, source=str(data.get("source", "")),
+        origin=f"{path}#{index}",
+    )

@@ -1,0 +1,158 @@
+"""The TIAGo model: example-robot-data's ``tiago_no_hand.urdf`` plus a generated Myrmex gripper.
+
+``robot_urdf()`` writes (once per process, into a cache folder) a URDF with absolute mesh paths,
+a parallel gripper on ``wrist_ft_tool_link`` whose two prismatic fingers carry a 95x95x6 mm
+Myrmex foam pad each, a ``gripper_grasping_frame`` between the pads and a fixed
+``gripper_ft_joint`` that carries the wrist F/T sensor. Geometry (facts/prototype.md): palm
+40 mm along the approach axis, pad centres 150 mm from the wrist tool frame, fingers 0..45 mm.
+Every link has an ``<inertial>``: PyBullet silently gives a link without one 1 kg.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import tempfile
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+FINGER_TRAVEL = 0.045  # m per finger
+PAD_SIZE = (0.095, 0.006, 0.095)  # foam: along approach, thickness, across
+PAD_CENTRE_X = 0.15  # pad centre along the approach axis from wrist_ft_tool_link
+PALM_DEPTH = 0.04
+BACKING_THICKNESS = 0.006
+
+# Links whose collision shapes can matter for placing; the rest of TIAGo never reaches the
+# table and colliding them would only cost time.
+COLLIDING_LINKS = ("arm_4_link", "arm_5_link", "arm_6_link", "arm_7_link")
+
+
+@dataclass(frozen=True)
+class GripperGeometry:
+    finger_travel: float = FINGER_TRAVEL
+    pad_size: tuple[float, float, float] = PAD_SIZE
+    pad_centre_x: float = PAD_CENTRE_X
+
+
+def example_robot_data_share() -> Path:
+    """The folder holding ``robots/tiago_description`` inside the example-robot-data wheel."""
+    dist = metadata.distribution("example-robot-data")
+    share = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data")))
+    if not (share / "robots" / "tiago_description").is_dir():
+        raise FileNotFoundError(f"example-robot-data has no tiago_description under {share}")
+    return share
+
+
+def source_urdf() -> Path:
+    return example_robot_data_share() / "robots/tiago_description/robots/tiago_no_hand.urdf"
+
+
+def robot_urdf(cache_dir: Path | None = None) -> Path:
+    """Write (if needed) and return the TIAGo + Myrmex gripper URDF."""
+    text = build_urdf_text()
+    digest = hashlib.sha1(text.encode()).hexdigest()[:12]
+    folder = cache_dir or Path(os.environ.get("PLACING_BT_CACHE", tempfile.gettempdir()))
+    folder = Path(folder) / "placing_bt"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"tiago_myrmex_{digest}.urdf"
+    if not path.exists():
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(text)
+        tmp.replace(path)  # atomic: parallel workers may race here
+    return path
+
+
+def build_urdf_text(geometry: GripperGeometry = GripperGeometry()) -> str:
+    share = example_robot_data_share()
+    text = source_urdf().read_text()
+    text = text.replace("package://example-robot-data/", f"{share}/")
+    text = _strip_collisions(text)
+    text = _fix_zero_inertias(text)
+    return text.replace("</robot>", gripper_xml(geometry) + "\n</robot>")
+
+
+def _strip_collisions(text: str) -> str:
+    """Drop collision shapes of links that never reach the table; use STL for the others."""
+
+    def per_link(match: re.Match[str]) -> str:
+        link = match.group(0)
+        name = re.search(r'name="([^"]+)"', link).group(1)
+        if name not in COLLIDING_LINKS:
+            return re.sub(r"<collision>.*?</collision>", "", link, flags=re.S)
+        visual_mesh = re.search(r'<visual>.*?<mesh filename="([^"]+)"', link, flags=re.S)
+        if visual_mesh is None:
+            return link
+        # .dae collision meshes load poorly; the STL visual (as a convex hull) is close enough.
+        return re.sub(r'(<collision>.*?<mesh filename=")[^"]+(")',
+                      lambda m: m.group(1) + visual_mesh.group(1) + m.group(2), link, flags=re.S)
+
+    return re.sub(r"<link name=.*?</link>", per_link, text, flags=re.S)
+
+
+def _fix_zero_inertias(text: str) -> str:
+    """The wrist F/T links ship all-zero inertias, which Bullet's Featherstone solver dislikes."""
+    zero = 'ixx="0.0" ixy="0.0" ixz="0.0" iyy="0.0" iyz="0.0" izz="0.0"'
+    return text.replace(zero, 'ixx="1e-5" ixy="0.0" ixz="0.0" iyy="1e-5" iyz="0.0" izz="1e-5"')
+
+
+def _box_link(name: str, mass: float, boxes: list[tuple[tuple[float, float, float],
+                                                         tuple[float, float, float]]],
+              colour: str) -> str:
+    """A link made of boxes (centre, size) with a box-approximation inertia."""
+    shapes = []
+    for centre, size in boxes:
+        origin = f'<origin xyz="{centre[0]} {centre[1]} {centre[2]}" rpy="0 0 0"/>'
+        geometry = f'<geometry><box size="{size[0]} {size[1]} {size[2]}"/></geometry>'
+        shapes.append(f"<visual>{origin}{geometry}<material name=\"{colour}\"/></visual>")
+        shapes.append(f"<collision>{origin}{geometry}</collision>")
+    centre, size = boxes[0]
+    ixx = mass * (size[1] ** 2 + size[2] ** 2) / 12
+    iyy = mass * (size[0] ** 2 + size[2] ** 2) / 12
+    izz = mass * (size[0] ** 2 + size[1] ** 2) / 12
+    inertial = (f'<inertial><origin xyz="{centre[0]} {centre[1]} {centre[2]}"/>'
+                f'<mass value="{mass}"/><inertia ixx="{ixx:.3e}" ixy="0" ixz="0" '
+                f'iyy="{iyy:.3e}" iyz="0" izz="{izz:.3e}"/></inertial>')
+    return f'<link name="{name}">{inertial}{"".join(shapes)}</link>'
+
+
+def _fixed_joint(name: str, parent: str, child: str, xyz: tuple[float, float, float]) -> str:
+    return (f'<joint name="{name}" type="fixed"><parent link="{parent}"/>'
+            f'<child link="{child}"/><origin xyz="{xyz[0]} {xyz[1]} {xyz[2]}" rpy="0 0 0"/>'
+            "</joint>")
+
+
+def gripper_xml(geometry: GripperGeometry) -> str:
+    """Palm, two prismatic fingers with backing plates and Myrmex pads, the grasping frame."""
+    length, thickness, width = geometry.pad_size
+    x = geometry.pad_centre_x
+    parts = [
+        '<material name="Myrmex"><color rgba="0.15 0.15 0.15 1"/></material>',
+        '<material name="Aluminium"><color rgba="0.7 0.7 0.75 1"/></material>',
+        _box_link("gripper_link", 0.3, [((PALM_DEPTH / 2, 0, 0), (PALM_DEPTH, 0.12, 0.06))],
+                  "Aluminium"),
+        _fixed_joint("gripper_ft_joint", "wrist_ft_tool_link", "gripper_link", (0, 0, 0)),
+        _box_link("gripper_grasping_frame", 0.001, [((0, 0, 0), (0.001, 0.001, 0.001))],
+                  "Aluminium").replace("<collision>", "<!--").replace("</collision>", "-->"),
+        _fixed_joint("gripper_grasping_frame_joint", "gripper_link", "gripper_grasping_frame",
+                     (x, 0, 0)),
+    ]
+    bar_length = x - length / 2 - PALM_DEPTH
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        backing_y = sign * (thickness + BACKING_THICKNESS / 2)
+        parts.append(_box_link(f"gripper_{side}_finger_link", 0.1, [
+            ((x, backing_y, 0), (length, BACKING_THICKNESS, width)),
+            ((PALM_DEPTH + bar_length / 2, backing_y, 0), (bar_length, BACKING_THICKNESS, 0.02)),
+        ], "Aluminium"))
+        parts.append(
+            f'<joint name="gripper_{side}_finger_joint" type="prismatic">'
+            f'<parent link="gripper_link"/><child link="gripper_{side}_finger_link"/>'
+            f'<origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 {sign:.0f} 0"/>'
+            f'<limit effort="100" lower="0" upper="{geometry.finger_travel}" velocity="0.1"/>'
+            "</joint>")
+        parts.append(_box_link(f"gripper_{side}_pad_link", 0.02,
+                               [((0, 0, 0), (length, thickness, width))], "Myrmex"))
+        parts.append(_fixed_joint(f"gripper_{side}_pad_joint", f"gripper_{side}_finger_link",
+                                  f"gripper_{side}_pad_link", (x, sign * thickness / 2, 0)))
+    return "\n".join(parts)

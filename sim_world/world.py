@@ -1,0 +1,637 @@
+"""The simulated world: TIAGo with Myrmex gripper, a table, one held object; it is a Robot.
+
+``SimWorld`` implements ``placing_bt.robot.Robot`` for PyBullet (DIRECT, one client per world,
+so several worlds may live in one process). Physics runs at 200 Hz; the pads and the wrist F/T
+are sampled at exactly 100 Hz of sim time. ``start_handover`` / ``handover`` put an object in
+the hand (settings that held in facts/prototype.md: force-limited position control of both
+fingers coupled by a gear constraint, combined friction ~1, friction anchors, 100 solver
+iterations). Ground truth ("mocap"): ``object_pose``, ``true_R_gripper_placing``,
+``object_table_contact``.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pybullet
+from pybullet_utils import bullet_client
+
+from placing_bt.robot import ARM_JOINTS, TORSO_JOINT, JointLimits, Pose, TactileFrame
+from sim_world import tiago
+from sim_world.myrmex import MyrmexConfig, MyrmexPads, PadState
+from sim_world.objects import Catalogue, ObjectSpec, load_catalogue
+
+POSES_FILE = Path(__file__).with_name("placing_poses.toml")
+TABLE_HEIGHT = 0.72
+PAD_FRICTION = 1.0
+TABLE_FRICTION = 0.6
+R_GRIPPER_OBJECT_UPRIGHT = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+
+
+@dataclass(frozen=True)
+class TableConfig:
+    """A table top (a fixed box); x/y ranges keep every grasp point >= 15 cm from an edge."""
+
+    height: float = TABLE_HEIGHT
+    x_range: tuple[float, float] = (0.30, 1.00)
+    y_range: tuple[float, float] = (-0.55, 0.45)
+    thickness: float = 0.04
+    present: bool = True
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    dt: float = 1.0 / 200.0
+    sample_period: float = 0.01  # pads and F/T at 100 Hz
+    solver_iterations: int = 100
+    grip_force: float = 20.0  # N per finger
+    table: TableConfig = field(default_factory=TableConfig)
+    myrmex: MyrmexConfig = field(default_factory=MyrmexConfig)
+    wrench_noise_sd: float = 0.0  # N (torques get a tenth of it, in N·m)
+    arm_max_force: float = 150.0
+    torso_max_velocity: float = 0.07
+    finger_max_velocity: float = 0.1
+
+
+@dataclass(frozen=True)
+class HandoverSpec:
+    """What the person handing the object over did: which object, how it sits in the hand."""
+
+    object: str
+    in_hand_deg: float = 0.0  # rotation about the pad normal
+    offset: float | None = None  # along the approach axis, m (None: the object's default)
+    arm_pose: str | int = 0  # a placing pose name or index
+    seed: int = 0
+
+
+class HandoverError(RuntimeError):
+    """The handover could not be done (unknown object or pose, an angle out of range, a drop)."""
+
+
+MAX_IN_HAND_DEG = 75.0
+
+
+def load_placing_poses(path: Path = POSES_FILE) -> dict[str, np.ndarray]:
+    """Named placing configurations (torso + 7 arm joints), from ``placing_poses.toml``."""
+    data = tomllib.loads(path.read_text())
+    return {entry["name"]: np.asarray(entry["q"], dtype=float) for entry in data["pose"]}
+
+
+class SimWorld:
+    """PyBullet TIAGo + Myrmex gripper + table + object; a ``placing_bt.robot.Robot``."""
+
+    def __init__(self, *, seed: int = 0, config: WorldConfig | None = None,
+                 catalogue: Catalogue | None = None, gui: bool = False) -> None:
+        self.config = config or WorldConfig()
+        self.catalogue = catalogue if catalogue is not None else load_catalogue()
+        self.seed = seed
+        self._rng = np.random.default_rng(seed)
+        mode = pybullet.GUI if gui else pybullet.DIRECT
+        self.bullet = bullet_client.BulletClient(connection_mode=mode)
+        self._urdf = tiago.robot_urdf()
+        self.poses = load_placing_poses()
+        self._steps = 0
+        self._steps_per_sample = round(self.config.sample_period / self.config.dt)
+        self._build()
+        self.pads = MyrmexPads(pad_thickness=tiago.PAD_SIZE[1], config=self.config.myrmex,
+                               seed=seed)
+        self.object_id: int | None = None
+        self.object_spec: ObjectSpec | None = None
+        self.handover_spec: HandoverSpec | None = None
+        self._handover: _HandoverProcess | None = None
+        self._wrench_tare = np.zeros(6)
+        self.sensor_hooks: list = []  # callables (world, TactileFrame) -> TactileFrame (faults)
+        self._sample()
+
+    # ------------------------------------------------------------------ construction
+    def _build(self) -> None:
+        b = self.bullet
+        b.resetSimulation()
+        b.setGravity(0, 0, -9.81)
+        b.setPhysicsEngineParameter(fixedTimeStep=self.config.dt,
+                                    numSolverIterations=self.config.solver_iterations,
+                                    deterministicOverlappingPairs=1)
+        self.robot_id = b.loadURDF(str(self._urdf), useFixedBase=True,
+                                   flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
+        self._joint = {}
+        self._link = {}
+        for index in range(b.getNumJoints(self.robot_id)):
+            info = b.getJointInfo(self.robot_id, index)
+            self._joint[info[1].decode()] = index
+            self._link[info[12].decode()] = index
+        self._arm = [self._joint[name] for name in ARM_JOINTS]
+        self._torso = self._joint[TORSO_JOINT]
+        self._fingers = [self._joint["gripper_left_finger_joint"],
+                         self._joint["gripper_right_finger_joint"]]
+        self._pad_links = [self._link["gripper_left_pad_link"],
+                           self._link["gripper_right_pad_link"]]
+        self._grasp_link = self._link["gripper_grasping_frame"]
+        self._wrist_link = self._link["arm_7_link"]
+        self._gripper_links = {self._link[name] for name in (
+            "gripper_link", "gripper_left_finger_link", "gripper_right_finger_link",
+            "gripper_left_pad_link", "gripper_right_pad_link")}
+        for link in self._pad_links:
+            b.changeDynamics(self.robot_id, link, lateralFriction=PAD_FRICTION,
+                             frictionAnchor=1)
+        gear = b.createConstraint(self.robot_id, self._fingers[0], self.robot_id,
+                                  self._fingers[1], pybullet.JOINT_GEAR, [0, 1, 0],
+                                  [0, 0, 0], [0, 0, 0])
+        b.changeConstraint(gear, gearRatio=-1, maxForce=1000, erp=0.2)
+        # Disable the default velocity motors on every joint, then drive ours explicitly.
+        for index in range(b.getNumJoints(self.robot_id)):
+            b.setJointMotorControl2(self.robot_id, index, pybullet.VELOCITY_CONTROL, force=0)
+        lower, upper = [], []
+        for index in self._arm:
+            info = b.getJointInfo(self.robot_id, index)
+            lower.append(info[8])
+            upper.append(info[9])
+        self.arm_limits = JointLimits(np.array(lower), np.array(upper))
+        info = b.getJointInfo(self.robot_id, self._torso)
+        self.torso_limits = (info[8], info[9])
+        self.table_id = self._build_table() if self.config.table.present else None
+        first = next(iter(self.poses.values()))
+        self.reset_configuration(first, opening=tiago.FINGER_TRAVEL)
+
+    def _build_table(self) -> int:
+        table = self.config.table
+        half = [(table.x_range[1] - table.x_range[0]) / 2,
+                (table.y_range[1] - table.y_range[0]) / 2, table.thickness / 2]
+        centre = [(table.x_range[0] + table.x_range[1]) / 2,
+                  (table.y_range[0] + table.y_range[1]) / 2, table.height - table.thickness / 2]
+        b = self.bullet
+        shape = b.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
+        visual = b.createVisualShape(pybullet.GEOM_BOX, halfExtents=half,
+                                     rgbaColor=[0.55, 0.4, 0.3, 1])
+        body = b.createMultiBody(0, shape, visual, centre)
+        b.changeDynamics(body, -1, lateralFriction=TABLE_FRICTION)
+        return body
+
+    def remove_table(self) -> None:
+        if self.table_id is not None:
+            self.bullet.removeBody(self.table_id)
+            self.table_id = None
+
+    def move_table(self, dz: float) -> None:
+        if self.table_id is not None:
+            pos, orn = self.bullet.getBasePositionAndOrientation(self.table_id)
+            self.bullet.resetBasePositionAndOrientation(self.table_id,
+                                                        [pos[0], pos[1], pos[2] + dz], orn)
+
+    def reset_configuration(self, q: np.ndarray, opening: float) -> None:
+        """Teleport torso + arm to ``q`` (8,) and the fingers to ``opening``, holding there."""
+        b = self.bullet
+        b.resetJointState(self.robot_id, self._torso, q[0])
+        for index, value in zip(self._arm, q[1:]):
+            b.resetJointState(self.robot_id, index, value)
+        for index in self._fingers:
+            b.resetJointState(self.robot_id, index, opening)
+        self.command_torso(float(q[0]))
+        self.command_arm(q[1:])
+        self.command_gripper(opening, force=50.0)
+
+    # ------------------------------------------------------------------ clock
+    def time(self) -> float:
+        return self._steps * self.config.dt
+
+    def step(self) -> None:
+        """One physics step; samples the sensors on every 10 ms boundary."""
+        if self._handover is not None:
+            self._handover.before_step(self)
+        self.bullet.stepSimulation()
+        self._steps += 1
+        if self._steps % self._steps_per_sample == 0:
+            self._sample()
+
+    def advance(self, duration: float) -> None:
+        for _ in range(max(1, round(duration / self.config.dt))):
+            self.step()
+
+    # ------------------------------------------------------------------ proprioception
+    def arm_positions(self) -> np.ndarray:
+        states = self.bullet.getJointStates(self.robot_id, self._arm)
+        return np.array([s[0] for s in states])
+
+    def torso_position(self) -> float:
+        return float(self.bullet.getJointState(self.robot_id, self._torso)[0])
+
+    def configuration(self) -> np.ndarray:
+        """Torso + 7 arm joints (8,), the IK's configuration vector."""
+        return np.concatenate([[self.torso_position()], self.arm_positions()])
+
+    def finger_opening(self) -> float:
+        states = self.bullet.getJointStates(self.robot_id, self._fingers)
+        return float(np.mean([s[0] for s in states]))
+
+    def finger_positions(self) -> tuple[float, float]:
+        states = self.bullet.getJointStates(self.robot_id, self._fingers)
+        return states[0][0], states[1][0]
+
+    def link_pose(self, link: int) -> Pose:
+        state = self.bullet.getLinkState(self.robot_id, link, computeForwardKinematics=True)
+        rotation = np.array(self.bullet.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+        return Pose(np.array(state[4]), rotation)
+
+    def gripper_pose(self) -> Pose:
+        return self.link_pose(self._grasp_link)
+
+    def wrist_pose(self) -> Pose:
+        return self.link_pose(self._wrist_link)
+
+    def joint_states(self) -> dict[str, float]:
+        """Every movable joint's position, by name (for the recording's URDF animation)."""
+        names = [TORSO_JOINT, *ARM_JOINTS, "gripper_left_finger_joint",
+                 "gripper_right_finger_joint"]
+        states = self.bullet.getJointStates(self.robot_id, [self._joint[n] for n in names])
+        return {name: state[0] for name, state in zip(names, states)}
+
+    # ------------------------------------------------------------------ commands
+    def command_arm(self, positions: np.ndarray) -> None:
+        positions = np.clip(np.asarray(positions, dtype=float), self.arm_limits.lower,
+                            self.arm_limits.upper)
+        self.bullet.setJointMotorControlArray(
+            self.robot_id, self._arm, pybullet.POSITION_CONTROL, targetPositions=list(positions),
+            forces=[self.config.arm_max_force] * 7, positionGains=[0.3] * 7,
+            velocityGains=[1.0] * 7)
+
+    def command_torso(self, position: float) -> None:
+        position = float(np.clip(position, *self.torso_limits))
+        self._torso_target = position
+        self.bullet.setJointMotorControl2(self.robot_id, self._torso, pybullet.POSITION_CONTROL,
+                                          targetPosition=position, force=2000.0,
+                                          maxVelocity=self.config.torso_max_velocity,
+                                          positionGain=0.5, velocityGain=1.0)
+
+    def command_gripper(self, opening: float, force: float | None = None) -> None:
+        force = self.config.grip_force if force is None else force
+        opening = float(np.clip(opening, 0.0, tiago.FINGER_TRAVEL))
+        for index in self._fingers:
+            self.bullet.setJointMotorControl2(self.robot_id, index, pybullet.POSITION_CONTROL,
+                                              targetPosition=opening, force=force,
+                                              maxVelocity=self.config.finger_max_velocity)
+
+    # ------------------------------------------------------------------ sensors
+    def _sample(self) -> None:
+        """Take the 100 Hz sample of both pads and the wrist F/T."""
+        output = self.pads.frame(self._pad_states(), self._distance)
+        frame = TactileFrame(stamp=self.time(), pressure=output.pressure, raw=output.raw)
+        for hook in self.sensor_hooks:
+            frame = hook(self, frame)
+        self._frame = frame
+        self._wrench = self._read_wrench()
+
+    def tactile(self) -> TactileFrame:
+        return self._frame
+
+    def wrench(self) -> np.ndarray:
+        return self._wrench
+
+    def _pad_states(self) -> tuple[PadState, PadState]:
+        states = []
+        for link in self._pad_links:
+            pose = self.link_pose(link)
+            normal, tangential, shear = self._pad_contact_forces(link)
+            states.append(PadState(pose.position, pose.rotation, normal, tangential, shear))
+        return tuple(states)  # type: ignore[return-value]
+
+    def _pad_contact_forces(self, link: int) -> tuple[float, np.ndarray, float]:
+        """Normal force, net friction force (world) and summed friction magnitudes on a pad."""
+        if self.object_id is None:
+            return 0.0, np.zeros(3), 0.0
+        points = self.bullet.getContactPoints(self.robot_id, self.object_id, link, -1)
+        normal, tangential, shear = 0.0, np.zeros(3), 0.0
+        for point in points:
+            normal += point[9]
+            # Friction forces act on body A (the pad) along the two lateral directions.
+            friction = point[10] * np.asarray(point[11]) + point[12] * np.asarray(point[13])
+            tangential += friction
+            shear += float(np.linalg.norm(friction))
+        return normal, tangential, shear
+
+    def _distance(self, points: np.ndarray, inward: np.ndarray) -> np.ndarray:
+        if self.object_id is None or self.object_spec is None:
+            return np.full(len(points), np.inf)
+        position, orientation = self.bullet.getBasePositionAndOrientation(self.object_id)
+        rotation = np.array(self.bullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+        origin = np.asarray(position) - rotation @ np.asarray(self.object_spec.com_offset)
+        local = (points - origin) @ rotation
+        if self.object_spec.shape != "mesh":
+            return self.object_spec.signed_distance(local)
+        return self._ray_distance(points, inward)
+
+    def _ray_distance(self, points: np.ndarray, inward: np.ndarray) -> np.ndarray:
+        """Mesh objects: rays from 1 mm behind the pad face to 6 mm in front of it."""
+        behind, reach = 0.001, 0.006
+        starts = points - behind * inward
+        ends = points + reach * inward
+        hits = self.bullet.rayTestBatch(starts.tolist(), ends.tolist(),
+                                        collisionFilterMask=OBJECT_GROUP)
+        distance = np.full(len(points), np.inf)
+        for index, hit in enumerate(hits):
+            if hit[0] == self.object_id:
+                distance[index] = hit[2] * (behind + reach) - behind
+        return distance
+
+    def _read_wrench(self) -> np.ndarray:
+        """Wrist F/T: the contact loads on the gripper, in the gripper frame, about its origin.
+
+        Bullet's joint reaction forces on a fixed joint drift with the torso's velocity (about
+        2 N at 2.9 cm/s with nothing held), which would trip a 1.2 N contact detector on its
+        own. A tared F/T sensor on a slowly moving arm measures what the environment puts on
+        the tool, so that is what is summed here (inertial terms are below 0.1 N at the
+        accelerations used). The gripper's own weight is tared away by construction.
+        """
+        gripper = self.gripper_pose()
+        force, torque = np.zeros(3), np.zeros(3)
+        for other in (self.object_id, self.table_id):
+            if other is None:
+                continue
+            for point in self.bullet.getContactPoints(self.robot_id, other):
+                if point[3] not in self._gripper_links:
+                    continue
+                # contactNormalOnB points from B (the other body) to A (the gripper).
+                f = point[9] * np.asarray(point[7])
+                f = f + point[10] * np.asarray(point[11]) + point[12] * np.asarray(point[13])
+                lever = np.asarray(point[5]) - gripper.position
+                force += f
+                torque += np.cross(lever, f)
+        wrench = np.concatenate([gripper.rotation.T @ force, gripper.rotation.T @ torque])
+        if self.config.wrench_noise_sd > 0:
+            sd = self.config.wrench_noise_sd
+            wrench = wrench + self._rng.normal(0.0, [sd] * 3 + [sd / 10] * 3)
+        return wrench - self._wrench_tare
+
+    def tare_wrench(self) -> None:
+        self._wrench_tare = np.zeros(6)
+        self._wrench_tare = self._read_wrench()
+        self._wrench = np.zeros(6)
+
+    # ------------------------------------------------------------------ kinematics
+    def kinematics_urdf(self) -> Path:
+        return self._urdf
+
+    def placing_configurations(self) -> dict[str, np.ndarray]:
+        return dict(self.poses)
+
+    def pose_configuration(self, pose: str | int) -> tuple[str, np.ndarray]:
+        names = list(self.poses)
+        if isinstance(pose, int) or (isinstance(pose, str) and pose.isdigit()):
+            index = int(pose)
+            if not 0 <= index < len(names):
+                raise HandoverError(f"arm pose index {index} out of range 0..{len(names) - 1}")
+            return names[index], self.poses[names[index]]
+        if pose not in self.poses:
+            raise HandoverError(f"unknown arm pose '{pose}'; known: {', '.join(names)}")
+        return pose, self.poses[pose]
+
+    # ------------------------------------------------------------------ objects
+    def spawn_object(self, spec: ObjectSpec, position: np.ndarray,
+                     rotation: np.ndarray) -> int:
+        """Create the object with its frame at ``position``/``rotation`` (world)."""
+        self.remove_object()
+        b = self.bullet
+        com = np.asarray(spec.com_offset)
+        # Bullet puts a body's base frame at its centre of mass: shift the shapes by -com.
+        collision, visual = self._object_shapes(spec, frame=list(-com))
+        body = b.createMultiBody(
+            baseMass=spec.mass, baseCollisionShapeIndex=collision,
+            baseVisualShapeIndex=visual, basePosition=list(position + rotation @ com),
+            baseOrientation=_quaternion(rotation))
+        b.changeDynamics(body, -1, lateralFriction=spec.friction, frictionAnchor=1,
+                         rollingFriction=0.0, spinningFriction=0.001)
+        b.setCollisionFilterGroupMask(body, -1, OBJECT_GROUP | DEFAULT_GROUP, ALL_GROUPS)
+        self.object_id, self.object_spec = body, spec
+        return body
+
+    def _object_shapes(self, spec: ObjectSpec, frame: list[float]) -> tuple[int, int]:
+        b, colour = self.bullet, [*spec.colour, 1]
+        if spec.shape == "box":
+            half = [s / 2 for s in spec.size]
+            return (b.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half,
+                                           collisionFramePosition=frame),
+                    b.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=colour,
+                                        visualFramePosition=frame))
+        if spec.shape == "cylinder":
+            return (b.createCollisionShape(pybullet.GEOM_CYLINDER, radius=spec.radius,
+                                           height=spec.size[2], collisionFramePosition=frame),
+                    b.createVisualShape(pybullet.GEOM_CYLINDER, radius=spec.radius,
+                                        length=spec.size[2], rgbaColor=colour,
+                                        visualFramePosition=frame))
+        scale = [spec.mesh_scale] * 3
+        return (b.createCollisionShape(pybullet.GEOM_MESH, fileName=str(spec.mesh),
+                                       meshScale=scale, collisionFramePosition=frame),
+                b.createVisualShape(pybullet.GEOM_MESH, fileName=str(spec.mesh),
+                                    meshScale=scale, rgbaColor=colour,
+                                    visualFramePosition=frame))
+
+    def remove_object(self) -> None:
+        if self.object_id is not None:
+            self.bullet.removeBody(self.object_id)
+        self.object_id, self.object_spec = None, None
+
+    # ------------------------------------------------------------------ handover
+    def start_handover(self, spec: HandoverSpec) -> None:
+        """Begin handing an object over; it is held once ``handover_state == 'held'``."""
+        try:
+            obj = self.catalogue.get_object(spec.object)
+        except KeyError as error:
+            raise HandoverError(str(error.args[0])) from None
+        if not np.isfinite(spec.in_hand_deg) or abs(spec.in_hand_deg) > MAX_IN_HAND_DEG:
+            raise HandoverError(f"in-hand angle {spec.in_hand_deg} deg is outside "
+                                f"-{MAX_IN_HAND_DEG:.0f}..{MAX_IN_HAND_DEG:.0f} deg")
+        _, q = self.pose_configuration(spec.arm_pose)
+        self.handover_spec = spec
+        self.pads.reset(spec.seed)
+        self._rng = np.random.default_rng([self.seed, spec.seed])
+        self._handover = _HandoverProcess(spec=spec, obj=obj, q=q, start=self.time())
+        self._handover.begin(self)
+
+    @property
+    def handover_state(self) -> str:
+        """'none', 'closing', 'settling', 'held' or 'dropped'."""
+        return "none" if self._handover is None else self._handover.state
+
+    @property
+    def handover_failure(self) -> str:
+        return "" if self._handover is None else self._handover.failure
+
+    def handover(self, spec: HandoverSpec) -> None:
+        """Hand the object over and wait until it is held (for scripts and data collection)."""
+        self.start_handover(spec)
+        while self.handover_state not in ("held", "dropped"):
+            self.step()
+        if self.handover_state == "dropped":
+            raise HandoverError(self.handover_failure)
+
+    # ------------------------------------------------------------------ ground truth
+    def object_pose(self) -> Pose:
+        """The object frame (not its centre of mass) in the world."""
+        if self.object_id is None or self.object_spec is None:
+            raise RuntimeError("no object in the world")
+        position, orientation = self.bullet.getBasePositionAndOrientation(self.object_id)
+        rotation = np.array(self.bullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+        origin = np.asarray(position) - rotation @ np.asarray(self.object_spec.com_offset)
+        return Pose(origin, rotation)
+
+    def object_in_gripper(self) -> Pose:
+        gripper, obj = self.gripper_pose(), self.object_pose()
+        rotation = gripper.rotation.T @ obj.rotation
+        return Pose(gripper.rotation.T @ (obj.position - gripper.position), rotation)
+
+    def true_R_gripper_placing(self) -> np.ndarray:
+        assert self.object_spec is not None
+        return self.object_in_gripper().rotation @ self.object_spec.R_object_placing
+
+    def true_placing_normal_world(self) -> np.ndarray:
+        assert self.object_spec is not None
+        return (self.object_pose().rotation @ self.object_spec.R_object_placing)[:, 2]
+
+    def mocap_R_gripper_placing(self) -> np.ndarray | None:
+        return None if self.object_id is None else self.true_R_gripper_placing()
+
+    def object_table_contact(self) -> bool:
+        """True contact: a point at distance <= 0 or carrying force (not just in the margin)."""
+        if self.object_id is None or self.table_id is None:
+            return False
+        points = self.bullet.getContactPoints(self.object_id, self.table_id)
+        return any(p[8] <= 0.0 or p[9] > 0.0 for p in points)
+
+    def object_gripper_contact(self) -> bool:
+        if self.object_id is None:
+            return False
+        return len(self.bullet.getContactPoints(self.robot_id, self.object_id)) > 0
+
+    def close(self) -> None:
+        try:
+            self.bullet.disconnect()
+        except pybullet.error:
+            pass
+
+
+DEFAULT_GROUP, OBJECT_GROUP, ALL_GROUPS = 1, 2, 0xFFFF
+
+
+def _quaternion(rotation: np.ndarray) -> list[float]:
+    """Rotation matrix -> (x, y, z, w)."""
+    m = rotation
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    if trace > 0:
+        s = 0.5 / np.sqrt(trace + 1.0)
+        q = [(m[2, 1] - m[1, 2]) * s, (m[0, 2] - m[2, 0]) * s, (m[1, 0] - m[0, 1]) * s, 0.25 / s]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
+    else:
+        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
+    norm = np.linalg.norm(q)
+    return [float(v / norm) for v in q]
+
+
+PALM_DISTANCE = tiago.PAD_CENTRE_X - tiago.PALM_DEPTH  # grasp frame to palm face, m
+HANDOVER_CLEARANCE = 0.05  # m between the object's lowest point and the table at handover
+
+
+def _extent_along(obj: ObjectSpec, R_gripper_object: np.ndarray, offset: float,
+                  direction: np.ndarray) -> float:
+    """How far the object reaches from the grasp frame along ``direction`` (gripper frame)."""
+    d = R_gripper_object.T @ direction  # the direction in the object frame
+    half = np.asarray(obj.size) / 2
+    return float(offset * direction[0] + np.abs(d) @ half)
+
+
+def check_palm_clearance(obj: ObjectSpec, R_gripper_object: np.ndarray, offset: float) -> None:
+    reach = _extent_along(obj, R_gripper_object, offset, np.array([-1.0, 0.0, 0.0]))
+    if reach > PALM_DISTANCE - 0.002:
+        raise HandoverError(
+            f"'{obj.name}' held with offset {offset * 1000:.0f} mm would reach "
+            f"{reach * 1000:.0f} mm towards the palm (at most {PALM_DISTANCE * 1000 - 2:.0f}): "
+            "hold it lower (a larger offset) or at a smaller angle")
+
+
+def handover_lift(obj: ObjectSpec, R_gripper_object: np.ndarray, offset: float,
+                  gripper: Pose, table_height: float) -> float:
+    """Torso lift (m) needed so that the object clears the table now and once upright."""
+    down = gripper.rotation.T @ np.array([0.0, 0.0, -1.0])
+    upright = _extent_along(obj, R_GRIPPER_OBJECT_UPRIGHT, offset, np.array([1.0, 0.0, 0.0]))
+    lowest = max(_extent_along(obj, R_gripper_object, offset, down), upright)
+    return max(0.0, table_height + HANDOVER_CLEARANCE - (gripper.position[2] - lowest))
+
+
+def ry(theta: float) -> np.ndarray:
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+@dataclass
+class _HandoverProcess:
+    """The handover as a little state machine advanced by the world's steps (never blocks)."""
+
+    spec: HandoverSpec
+    obj: ObjectSpec
+    q: np.ndarray
+    start: float
+    state: str = "closing"
+    failure: str = ""
+    _hold: int | None = None
+    _phase_start: float = 0.0
+    _tared: bool = False
+
+    TARE_TIME = 0.03  # s: the arm has settled, the fingers have not reached the object yet
+    CLOSE_TIME = 0.35  # s, fingers at 0.1 m/s need <= 0.3 s from fully open
+    SETTLE_TIME = 0.4  # s after letting go of the object
+
+    def begin(self, world: SimWorld) -> None:
+        world.remove_object()
+        R_gripper_object = ry(np.radians(self.spec.in_hand_deg)) @ R_GRIPPER_OBJECT_UPRIGHT
+        offset = self.obj.grasp_offset if self.spec.offset is None else self.spec.offset
+        check_palm_clearance(self.obj, R_gripper_object, offset)
+        world.reset_configuration(self.q, opening=tiago.FINGER_TRAVEL)
+        lift = handover_lift(self.obj, R_gripper_object, offset, world.gripper_pose(),
+                             table_height=world.config.table.height)
+        if lift > 0.0:
+            # A person hands a long object over higher up: raise the torso so that neither the
+            # held object nor its upright correction starts below the table clearance.
+            q = self.q.copy()
+            q[0] = min(world.torso_limits[1], q[0] + lift)
+            world.reset_configuration(q, opening=tiago.FINGER_TRAVEL)
+        gripper = world.gripper_pose()
+        position = gripper.position + gripper.rotation @ np.array([offset, 0.0, 0.0])
+        world.spawn_object(self.obj, position, gripper.rotation @ R_gripper_object)
+        # Held in the air by a person's hand (a fixed constraint) while the fingers close.
+        self._hold = world.bullet.createConstraint(
+            world.object_id, -1, -1, -1, pybullet.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
+            list(position + gripper.rotation @ R_gripper_object @ np.asarray(self.obj.com_offset)),
+            childFrameOrientation=_quaternion(gripper.rotation @ R_gripper_object))
+        world.command_gripper(0.0)  # target inside the object: the steady squeeze is the force
+        self._phase_start = world.time()
+        self.state = "closing"
+
+    def before_step(self, world: SimWorld) -> None:
+        if self.state in ("held", "dropped"):
+            return
+        elapsed = world.time() - self._phase_start
+        if self.state == "closing" and not self._tared and elapsed >= self.TARE_TIME:
+            # The fingers are still short of the object: the F/T sees the gripper alone, so
+            # what it reads from now on is the object's load and its contacts.
+            world.tare_wrench()
+            self._tared = True
+        if self.state == "closing" and elapsed >= self.CLOSE_TIME:
+            world.bullet.removeConstraint(self._hold)
+            self._hold = None
+            self._phase_start = world.time()
+            self.state = "settling"
+        elif self.state == "settling" and elapsed >= self.SETTLE_TIME:
+            both = all(world._pad_contact_forces(link)[0] > 0.5 * world.config.grip_force
+                       for link in world._pad_links)
+            if both:
+                self.state = "held"
+            else:
+                self.state = "dropped"
+                self.failure = (f"handover of '{self.obj.name}' failed: the object is not "
+                                "between both pads after settling")
