@@ -1,0 +1,94 @@
+"""The simulated world: handover, grasp stability, F/T, ground truth, determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim_world.world import HandoverError, HandoverSpec, SimWorld
+
+
+def in_hand(world: SimWorld) -> tuple[np.ndarray, np.ndarray]:
+    pose = world.object_in_gripper()
+    return pose.position, pose.rotation
+
+
+def rotation_deg(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip((np.trace(a.T @ b) - 1) / 2, -1, 1))))
+
+
+@pytest.mark.parametrize("name,angle,pose", [("cylinder", -40.0, 0), ("cylinder", 40.0, 1),
+                                             ("cuboid", 30.0, 2), ("cuboid", -60.0, 0),
+                                             ("pringles", 20.0, 3), ("tabasco", -30.0, 4)])
+def test_grasp_holds_during_placing_motions(world: SimWorld, name: str, angle: float,
+                                            pose: int) -> None:
+    world.handover(HandoverSpec(object=name, in_hand_deg=angle, arm_pose=pose))
+    p0, R0 = in_hand(world)
+    q0 = world.arm_positions()
+    z0 = world.torso_position()
+    t0 = world.time()
+    # 2 s of wrist correction (0.6 rad on arm_7, 0.3 on arm_6), then 3 s of torso motion at
+    # the descent speed: 5 s at the speeds the placing phases use.
+    while world.time() - t0 < 2.0:
+        s = (world.time() - t0) / 2.0
+        world.command_arm(q0 + s * np.array([0, 0, 0, 0, 0, 0.3, 0.6]))
+        world.advance(0.01)
+        assert not world.object_table_contact()
+    t1 = world.time()
+    while world.time() - t1 < 3.0:  # down 1 cm and back up at 2.9 cm/s, clear of the table
+        phase = ((world.time() - t1) * 0.029 / 0.01) % 2.0
+        world.command_torso(z0 - 0.01 * (phase if phase < 1.0 else 2.0 - phase))
+        world.advance(0.01)
+        assert not world.object_table_contact()
+    p1, R1 = in_hand(world)
+    assert np.linalg.norm(p1 - p0) < 0.002
+    assert rotation_deg(R0, R1) < 1.0
+
+
+def test_handover_matches_requested_in_hand_pose(world: SimWorld) -> None:
+    world.handover(HandoverSpec(object="cuboid", in_hand_deg=35.0, arm_pose=0))
+    z_p = world.true_R_gripper_placing()[:, 2]
+    theta = np.radians(35.0)
+    np.testing.assert_allclose(z_p, [-np.cos(theta), 0.0, np.sin(theta)], atol=0.02)
+    normal_world = world.true_placing_normal_world()
+    np.testing.assert_allclose(normal_world, world.gripper_pose().rotation @ z_p, atol=1e-6)
+
+
+def test_wrench_at_rest_is_the_held_weight(world: SimWorld) -> None:
+    world.handover(HandoverSpec(object="cylinder", in_hand_deg=0.0, arm_pose=0))  # 200 g
+    world.advance(0.2)
+    force = np.linalg.norm(world.wrench()[:3])
+    assert abs(force - 0.2 * 9.81) < 0.1 * 0.2 * 9.81
+
+
+def test_table_clears_every_placing_pose_by_15_cm(world: SimWorld) -> None:
+    table = world.config.table
+    for name in world.poses:
+        world.reset_configuration(world.poses[name], opening=0.045)
+        x, y, _ = world.gripper_pose().position
+        margin = min(x - table.x_range[0], table.x_range[1] - x, y - table.y_range[0],
+                     table.y_range[1] - y)
+        assert margin >= 0.15, f"pose {name}: grasp point {margin * 100:.0f} cm from an edge"
+
+
+def test_bad_handover_requests_are_refused(world: SimWorld) -> None:
+    with pytest.raises(HandoverError, match="did you mean 'cylinder'"):
+        world.start_handover(HandoverSpec(object="cylindr"))
+    with pytest.raises(HandoverError, match="outside"):
+        world.start_handover(HandoverSpec(object="cuboid", in_hand_deg=120.0))
+    with pytest.raises(HandoverError, match="unknown arm pose"):
+        world.start_handover(HandoverSpec(object="cuboid", arm_pose="nowhere"))
+    with pytest.raises(HandoverError, match="palm"):
+        world.start_handover(HandoverSpec(object="pringles", offset=-0.02))
+
+
+def test_same_seed_same_images_and_outcome() -> None:
+    images = []
+    for _ in range(2):
+        world = SimWorld(seed=7)
+        world.handover(HandoverSpec(object="cuboid", in_hand_deg=12.0, arm_pose=1, seed=5))
+        world.advance(0.3)
+        images.append((world.tactile().raw.copy(), world.object_pose().position))
+        world.close()
+    np.testing.assert_array_equal(images[0][0], images[1][0])
+    np.testing.assert_array_equal(images[0][1], images[1][1])
