@@ -11,13 +11,13 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 from typing import Any
 
 _REFERENCE = re.compile(r"^\{([A-Za-z_][A-Za-z0-9_]*)\}$")
 
 
-class Direction(str, Enum):
+class Direction(StrEnum):
     INPUT = "input"
     OUTPUT = "output"
     INOUT = "inout"

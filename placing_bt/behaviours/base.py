@@ -17,7 +17,7 @@ import py_trees
 from py_trees.common import Access, Status
 
 from placing_bt import blackboard
-from placing_bt.ports import Direction, Port, check_value
+from placing_bt.ports import Direction, Port, check_value, reference_key
 from placing_bt.robot import Robot
 
 
@@ -71,12 +71,17 @@ class PortedBehaviour(py_trees.behaviour.Behaviour):
         raise KeyError(f"{cls.__name__} has no port '{name}'")
 
     def _complete_bindings(self, bindings: dict[str, Binding]) -> dict[str, Binding]:
-        """Unbound inputs take their default; unbound outputs write the same-named scope key."""
+        """Unbound inputs take their default (a literal, or a "{key}" of the node's scope);
+        unbound outputs write the same-named key of the node's scope."""
         for port in self.PORTS:
             if port.name in bindings:
                 continue
+            default_key = (reference_key(port.default) if isinstance(port.default, str)
+                           else None)
             if port.direction is Direction.OUTPUT:
                 bindings[port.name] = Reference(scoped_key(self.scope, port.name))
+            elif default_key is not None:  # a default like "{R_gripper_placing}"
+                bindings[port.name] = Reference(scoped_key(self.scope, default_key))
             elif port.default is not None:
                 bindings[port.name] = Literal(port.default)
             else:

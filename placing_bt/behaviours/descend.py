@@ -1,0 +1,180 @@
+"""Phase 3, descent: lower the torso until a tactile spike says the object touched the table.
+
+"During this motion, tactile measurements are continuously monitored. We interpret a spike in
+tactile sensation as making contact with the table. The torso controller is then signaled to
+halt execution." (the paper's appendix). The authors' code: a reference from > 50 frames,
+contact when either pad's mean activation leaves it by more than 0.01; the wrist-F/T
+alternative fires when a force component leaves its 25-sample mean by more than 1.2 N.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from py_trees.common import Status
+
+from placing_bt.behaviours.base import NodeFailure, PortedBehaviour
+from placing_bt.palette import register
+from placing_bt.ports import input_port, output_port
+from placing_bt.robot import Robot, TactileFrame
+
+STALE_TICKS = 5  # identical stamps in a row before the sensor counts as stale
+
+
+def checked_frame(frame: TactileFrame) -> TactileFrame:
+    """Refuse a frame that no estimator or detector may use (never a silent wrong value)."""
+    if frame.pressure.shape != (2, 16, 16):
+        raise NodeFailure(f"tactile frame has shape {frame.pressure.shape}, expected (2, 16, 16)")
+    if not np.all(np.isfinite(frame.pressure)):
+        raise NodeFailure("tactile frame contains NaN/inf values (sensor fault)")
+    return frame
+
+
+class _StaleWatch:
+    """Counts ticks on which the sensor stamp did not advance."""
+
+    def __init__(self) -> None:
+        self.last: float | None = None
+        self.repeats = 0
+
+    def check(self, stamp: float) -> None:
+        self.repeats = self.repeats + 1 if stamp == self.last else 0
+        self.last = stamp
+        if self.repeats >= STALE_TICKS:
+            raise NodeFailure(f"tactile frames are stale: stamp {stamp:.3f} s repeated "
+                              f"{self.repeats} ticks (sensor fault)")
+
+
+@register
+class CalibrateContact(PortedBehaviour):
+    """Record the contact reference while the robot holds still before the descent.
+
+    - RUNNING until ``frames`` fresh frames (>= 50, one per tick at 100 Hz) are collected.
+    - SUCCESS: writes ``contact_reference`` = per-pad mean activation, its frame-to-frame
+      standard deviation, the mean image and the mean wrench.
+    - FAILURE on NaN, wrongly shaped or stale frames, and when the pads see no contact at all
+      (nothing is held: descending would find no spike).
+    """
+
+    PHASE = "descent"
+    PORTS = (
+        input_port("frames", int, 50, "frames in the reference (>= 50)"),
+        output_port("contact_reference", "any", "tactile and F/T reference"),
+    )
+
+    def start(self) -> None:
+        if self.get("frames") < 50:
+            raise NodeFailure(f"frames = {self.get('frames')}: the reference needs >= 50")
+        self._images: list[np.ndarray] = []
+        self._wrenches: list[np.ndarray] = []
+        self._stale = _StaleWatch()
+
+    def step(self) -> Status:
+        robot = self.require_robot()
+        frame = checked_frame(robot.tactile())
+        self._stale.check(frame.stamp)
+        if self._stale.repeats == 0:
+            self._images.append(frame.pressure)
+            self._wrenches.append(np.asarray(robot.wrench(), dtype=float))
+        if len(self._images) < self.get("frames"):
+            return Status.RUNNING
+        images = np.asarray(self._images)
+        wrenches = np.asarray(self._wrenches)
+        if not np.all(np.isfinite(wrenches)):
+            return self.fail("wrist F/T readings contain NaN/inf values (sensor fault)")
+        means = images.mean(axis=(2, 3))  # (frames, 2)
+        if images.mean(axis=0).max() < 0.05:
+            return self.fail("no contact on either pad: is an object held?")
+        self.set("contact_reference", {
+            "tactile_mean": means.mean(axis=0), "tactile_sd": means.std(axis=0),
+            "tactile_image": images.mean(axis=0), "wrench_mean": wrenches.mean(axis=0),
+            "wrench_sd": wrenches.std(axis=0), "frames": len(images)})
+        return Status.SUCCESS
+
+
+def descent_offset(elapsed: float, speed: float, ramp: float) -> float:
+    """Distance travelled after ``elapsed`` s: constant acceleration for ``ramp`` s, then
+    ``speed``. The ramp keeps the start's inertial jolt under the F/T detector's threshold."""
+    if elapsed <= 0.0:
+        return 0.0
+    if elapsed < ramp:
+        return speed * elapsed * elapsed / (2.0 * ramp)
+    return speed * (elapsed - ramp / 2.0)
+
+
+@register
+class DescendUntilContact(PortedBehaviour):
+    """Lower the torso at ``speed`` until the detector reports table contact.
+
+    - RUNNING while descending without contact.
+    - SUCCESS when the detector fires: the torso is commanded to stop in the same tick;
+      writes ``contact_time`` and ``contact_signal``.
+    - FAILURE when the torso reaches its lower limit or ``timeout`` s pass without contact
+      (never a silent success), and on NaN or stale sensor frames. The torso is stopped.
+    - ``detector`` = tactile: either pad's mean activation leaves the reference mean by more
+      than ``threshold``. ``ft``: a wrist force component leaves its reference by more than
+      ``ft_threshold`` N.
+    - Halted: the torso stops where it is.
+    """
+
+    PHASE = "descent"
+    PORTS = (
+        input_port("speed", float, 0.029, "torso descent speed, m/s"),
+        input_port("detector", str, "tactile", "contact detector", choices=("tactile", "ft")),
+        input_port("threshold", float, 0.01, "tactile: change of a pad's mean activation"),
+        input_port("ft_threshold", float, 1.2, "ft: change of a force component, N"),
+        input_port("timeout", float, 15.0, "give up after this long without contact, s"),
+        input_port("ramp", float, 0.3, "time to reach the descent speed, s"),
+        input_port("reference", "any", "{contact_reference}", "from CalibrateContact"),
+        output_port("contact_time", float, "robot time of the detected contact"),
+        output_port("contact_signal", "any", "the detector's statistic at each tick"),
+    )
+
+    def start(self) -> None:
+        robot = self.require_robot()
+        self._z0 = robot.torso_position()
+        self._t0 = robot.time()
+        self._reference = self.get("reference")
+        self._stale = _StaleWatch()
+        if self.get("speed") <= 0:
+            raise NodeFailure(f"speed must be positive, got {self.get('speed')}")
+
+    def signal(self, robot: Robot) -> tuple[float, float]:
+        """(statistic, threshold) of the chosen detector on the latest sample."""
+        if self.get("detector") == "ft":
+            wrench = np.asarray(robot.wrench(), dtype=float)
+            if not np.all(np.isfinite(wrench)):
+                raise NodeFailure("wrist F/T reading contains NaN/inf values (sensor fault)")
+            change = np.abs(wrench[:3] - self._reference["wrench_mean"][:3])
+            return float(change.max()), self.get("ft_threshold")
+        frame = checked_frame(robot.tactile())
+        self._stale.check(frame.stamp)
+        means = frame.pressure.mean(axis=(1, 2))
+        change = np.abs(means - self._reference["tactile_mean"])
+        return float(change.max()), self.get("threshold")
+
+    def step(self) -> Status:
+        robot = self.require_robot()
+        statistic, threshold = self.signal(robot)
+        self.set("contact_signal", {"value": statistic, "threshold": threshold,
+                                    "detector": self.get("detector")})
+        if statistic > threshold:
+            self.halt()
+            self.set("contact_time", robot.time())
+            self.feedback_message = f"contact: {statistic:.4f} > {threshold}"
+            return Status.SUCCESS
+        elapsed = robot.time() - self._t0
+        lower = robot.torso_limits[0]
+        if robot.torso_position() <= lower + 0.001:
+            self.halt()
+            return self.fail(f"no table contact: reached the torso's lower limit "
+                             f"({lower:.2f} m) after {elapsed:.2f} s")
+        if elapsed > self.get("timeout"):
+            self.halt()
+            return self.fail(f"no table contact within the {self.get('timeout'):.1f} s timeout")
+        offset = descent_offset(elapsed + 0.01, self.get("speed"), self.get("ramp"))
+        robot.command_torso(max(lower, self._z0 - offset))
+        return Status.RUNNING
+
+    def halt(self) -> None:
+        robot = self.require_robot()
+        robot.command_torso(robot.torso_position())

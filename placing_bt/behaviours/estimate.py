@@ -1,0 +1,122 @@
+"""Phase 1, state estimation: the placing normal of the held object from the tactile pads.
+
+"It thus suffices to estimate R^G_O' to correct the object pose" (the paper, section 3). The
+estimator is chosen by the ``method`` port; all of them share one interface
+(``placing_bt.estimation``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from py_trees.common import Status
+
+from placing_bt.behaviours.base import Literal, NodeFailure, PortedBehaviour
+from placing_bt.estimation import METHODS, Estimator, EstimatorError, make_estimator
+from placing_bt.estimation.oracle import OracleEstimator
+from placing_bt.estimation.rotations import angle_between
+from placing_bt.palette import register
+from placing_bt.ports import input_port, output_port
+
+
+class SetupError(ValueError):
+    """A node cannot be set up (bad weights, unknown method): the tree must not start."""
+
+
+@register
+class EstimatePlacingNormal(PortedBehaviour):
+    """Estimate ``R_gripper_placing`` from the averaged tactile frames, the F/T and FK.
+
+    - RUNNING while it averages ``frames`` tactile frames (one per tick).
+    - SUCCESS when the estimator returned a valid estimate; writes ``R_gripper_placing``,
+      ``placing_normal_gripper``, ``placing_normal_world``, ``estimate_valid`` = True,
+      ``estimate_overlay`` and, where the robot has motion capture, ``angular_error_rad``.
+    - FAILURE when the estimate is invalid (no contact, no line found, NaN frames, ...):
+      writes ``estimate_valid`` = False and the estimator's reason.
+    - The estimator (and its weights) is built in ``setup``: a bad method or weights file
+      fails there, before the first tick.
+    """
+
+    PHASE = "estimation"
+    PORTS = (
+        input_port("method", str, "oracle", "estimator", choices=METHODS),
+        input_port("weights", str, "", "weights file for placenet-* ('' = the shipped model)"),
+        input_port("frames", int, 5, "tactile frames averaged for one estimate"),
+        input_port("noise_deg", float, 0.0, "oracle only: Gaussian tilt noise, degrees"),
+        input_port("seed", int, 0, "oracle noise seed"),
+        output_port("R_gripper_placing", "any", "placing frame in the gripper frame"),
+        output_port("placing_normal_gripper", "any", "z_p in the gripper frame"),
+        output_port("placing_normal_world", "any", "z_p in the world"),
+        output_port("estimate_valid", bool, "whether the estimate is usable"),
+        output_port("estimate_overlay", "any", "what the estimator drew (line angle, ...)"),
+        output_port("angular_error_rad", float, "vs. motion capture, when the robot has it"),
+    )
+
+    def setup(self, **kwargs: Any) -> None:
+        super().setup(**kwargs)
+        self._estimator: Estimator | None = None
+        self._estimator_key: tuple[str, str] | None = None
+        # Literal (or already --set) method and weights: build now so that a bad weights file
+        # stops the run before it starts (exit code 2), not in the middle of a placement.
+        if isinstance(self.binding("method"), Literal) or self._resolvable("method"):
+            try:
+                self._estimator_for(self.get("method"), self.get("weights"))
+            except NodeFailure as failure:
+                raise SetupError(f"{self.path}: {failure}") from None
+
+    def _resolvable(self, name: str) -> bool:
+        try:
+            self.get(name)
+        except NodeFailure:
+            return False
+        return True
+
+    def _estimator_for(self, method: str, weights: str) -> Estimator:
+        if self._estimator is not None and self._estimator_key == (method, weights):
+            return self._estimator
+        if method not in METHODS:
+            raise NodeFailure(f"unknown estimation method '{method}' (known: "
+                              f"{', '.join(METHODS)})")
+        try:
+            if method == "oracle":
+                estimator: Estimator = OracleEstimator(robot=self.require_robot(),
+                                                       noise_deg=self.get("noise_deg"),
+                                                       seed=self.get("seed"))
+            else:
+                estimator = make_estimator(method, weights or None)
+        except EstimatorError as error:
+            raise NodeFailure(str(error)) from None
+        self._estimator, self._estimator_key = estimator, (method, weights)
+        return estimator
+
+    def start(self) -> None:
+        self._frames: list[np.ndarray] = []
+        self._wrenches: list[np.ndarray] = []
+        self._last_stamp: float | None = None
+
+    def step(self) -> Status:
+        robot = self.require_robot()
+        frame = robot.tactile()
+        if frame.stamp != self._last_stamp:
+            self._frames.append(frame.pressure)
+            self._wrenches.append(robot.wrench())
+            self._last_stamp = frame.stamp
+        if len(self._frames) < self.get("frames"):
+            return Status.RUNNING
+        estimator = self._estimator_for(self.get("method"), self.get("weights"))
+        R_world_gripper = robot.gripper_pose().rotation
+        estimate = estimator.estimate(np.mean(self._frames, axis=0),
+                                      np.mean(self._wrenches, axis=0), R_world_gripper)
+        self.set("estimate_valid", bool(estimate.valid))
+        self.set("estimate_overlay", dict(estimate.overlay, method=estimator.name))
+        if not estimate.valid:
+            return self.fail(f"estimate invalid ({estimator.name}): {estimate.reason}")
+        R = np.array(estimate.R_gripper_placing)
+        self.set("R_gripper_placing", R)
+        self.set("placing_normal_gripper", R[:, 2].copy())
+        self.set("placing_normal_world", R_world_gripper @ R[:, 2])
+        truth = robot.mocap_R_gripper_placing()
+        if truth is not None:
+            self.set("angular_error_rad", angle_between(R[:, 2], truth[:, 2]))
+        return Status.SUCCESS

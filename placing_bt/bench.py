@@ -1,0 +1,131 @@
+"""``placing-bt bench world|episode``: speed figures, each a ratio to a baseline of the same run.
+
+world:   physics-only steps/s; steps/s with both pads sampled at 100 Hz; one tactile frame pair
+         against a bare ``rayTestBatch`` of the same 512 rays; real-time factor of placing-like
+         motion (arm + torso) with tactile on.
+episode: a full oracle placing run of trees/place_cylinder.xml: real-time factor, the
+         executive's share (ticking + blackboard) of the wall time, the 20-seed IK time, and
+         the wall time with ``--record`` against without.
+"""
+
+from __future__ import annotations
+
+import statistics
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _world(**config_changes: float):
+    from sim_world.world import HandoverSpec, SimWorld, WorldConfig
+
+    world = SimWorld(seed=0, config=replace(WorldConfig(), **config_changes))
+    world.handover(HandoverSpec(object="cylinder", in_hand_deg=20.0, arm_pose=0))
+    return world
+
+
+def _steps_per_second(world, steps: int) -> float:
+    started = time.perf_counter()
+    for _ in range(steps):
+        world.step()
+    return steps / (time.perf_counter() - started)
+
+
+def bench_world(seconds: float) -> None:
+    steps = int(seconds / (1.0 / 200.0))
+    physics = _world(sample_period=1e9)  # never samples: physics alone
+    bare = _steps_per_second(physics, steps)
+    physics.close()
+    world = _world()
+    sampled = _steps_per_second(world, steps)
+    frame_ms = _median_ms(lambda: world.pads.frame(world._pad_states(), world._distance), 300)
+    points = np.concatenate([world.pads._points[0], world.pads._points[1]])
+    starts, ends = points.tolist(), (points + [0.0, 0.007, 0.0]).tolist()
+    ray_ms = _median_ms(lambda: world.bullet.rayTestBatch(starts, ends), 300)
+    rtf = _placing_motion_rtf(world, seconds)
+    world.close()
+    print(f"physics only:            {bare:8.0f} steps/s  (real-time factor {bare / 200:.1f})")
+    print(f"with pads at 100 Hz:     {sampled:8.0f} steps/s  ({sampled / bare:.2f} x physics)")
+    print(f"tactile frame pair:      {frame_ms:8.3f} ms   ({frame_ms / ray_ms:.2f} x a bare "
+          f"rayTestBatch of the same 512 rays, {ray_ms:.3f} ms)")
+    print(f"placing-like motion RTF: {rtf:8.1f}      ({seconds:.0f} s simulated, tactile on)")
+
+
+def _median_ms(call, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - started)
+    return 1000 * statistics.median(times)
+
+
+def _placing_motion_rtf(world, seconds: float) -> float:
+    q0, z0, t0 = world.arm_positions(), world.torso_position(), world.time()
+    started = time.perf_counter()
+    while world.time() - t0 < seconds:
+        s = (world.time() - t0) / seconds
+        world.command_arm(q0 + 0.4 * np.sin(np.pi * s) * np.array([0, 0, 0, 0, 0, 0.5, 1.0]))
+        world.command_torso(z0 - 0.02 * np.sin(np.pi * s))
+        world.advance(0.01)
+    return seconds / (time.perf_counter() - started)
+
+
+def bench_episode() -> None:
+    from placing_bt.cli import main as cli_main
+
+    with tempfile.TemporaryDirectory() as folder:
+        plain = Path(folder) / "plain.json"
+        recorded = Path(folder) / "recorded.json"
+        rrd = Path(folder) / "run.rrd"
+        tree = str(REPO / "trees" / "place_cylinder.xml")
+        args = [tree, "--set", "in_hand_deg=30", "--quiet"]
+        cli_main(["run", *args, "--json", str(plain)])  # warm-up: imports, IK model load
+        cli_main(["run", *args, "--json", str(plain)])
+        cli_main(["run", *args, "--json", str(recorded), "--record", str(rrd)])
+        import json
+
+        a, b = json.loads(plain.read_text()), json.loads(recorded.read_text())
+        size = rrd.stat().st_size
+    print(f"episode: {a['status']}, {a['sim_time_s']:.2f} s simulated in {a['wall_time_s']:.2f} s"
+          f" wall: real-time factor {a['sim_time_s'] / a['wall_time_s']:.1f}")
+    print(f"executive overhead (ticking + blackboard): {a['tick_wall_time_s']:.3f} s = "
+          f"{100 * a['tick_wall_time_s'] / a['wall_time_s']:.1f}% of the episode")
+    print(f"with --record: {b['wall_time_s']:.2f} s wall = {b['wall_time_s'] / a['wall_time_s']:.2f}"
+          f" x without; {size / 1e6:.2f} MB, {size / 1e6 / b['sim_time_s']:.2f} MB per sim second")
+    _bench_ik()
+
+
+def _bench_ik() -> None:
+    from placing_bt.estimation.rotations import axis_angle_to_matrix
+    from placing_bt.kinematics import ReorientationIK
+    from sim_world.world import SimWorld
+
+    world = SimWorld(seed=0)
+    solver = ReorientationIK(urdf=world.kinematics_urdf(), seeds=world.placing_configurations())
+    times = []
+    for index, q in enumerate(list(world.poses.values()) * 10):
+        world.reset_configuration(q, opening=0.045)
+        pose = world.gripper_pose()
+        angle = np.radians(-40 + 80 * (index % 9) / 8)
+        target = pose.rotation @ axis_angle_to_matrix(np.array([0.0, 1.0, 0.0]), angle)
+        started = time.perf_counter()
+        solver.solve(world.configuration(), target, pose.position)
+        times.append(time.perf_counter() - started)
+    world.close()
+    print(f"20-seed IK: median {1000 * statistics.median(times):.1f} ms, "
+          f"p90 {1000 * np.percentile(times, 90):.1f} ms over {len(times)} solves "
+          "(corrections -40..40 deg about the pad normal)")
+
+
+def main(what: str, *, seconds: float = 10.0) -> int:
+    if what == "world":
+        bench_world(seconds)
+    else:
+        bench_episode()
+    return 0

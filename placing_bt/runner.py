@@ -1,0 +1,171 @@
+"""The runner: ticks a tree at 100 Hz in lock-step with the robot's clock, and reports.
+
+One tick, then ``robot.advance(period)``: every sensor a node reads in tick k was sampled at
+the end of the previous period. The run ends when the root leaves RUNNING, when the sim-time
+limit is reached, on Ctrl-C, or when setup fails; in every case the robot is left safe (the
+tree is halted, which stops the torso) and a ``RunResult`` says what happened and why.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import py_trees
+from py_trees.common import Status
+
+from placing_bt import blackboard
+from placing_bt.robot import Robot
+
+TICK_PERIOD = 0.01  # s: the seed code's 100 Hz contact monitoring
+
+
+@dataclass
+class RunResult:
+    """What a run did; written as the JSON result."""
+
+    status: str  # SUCCESS | FAILURE | INTERRUPTED | ERROR
+    success: bool
+    failure_reason: str | None
+    angular_error_rad: float | None
+    final_tilt_rad: float | None
+    phase_durations: dict[str, float]
+    sim_time_s: float
+    wall_time_s: float
+    tick_wall_time_s: float  # executive overhead: ticking + blackboard
+    ticks: int
+    tree: str = ""
+    failures: list[str] = field(default_factory=list)
+    blackboard: dict[str, Any] = field(default_factory=dict)
+    recording: str | None = None
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), indent=2, default=_jsonable)
+
+    def write(self, path: Path | str) -> None:
+        Path(path).write_text(self.to_json() + "\n")
+
+
+def _jsonable(value: Any) -> Any:
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, Status):
+        return value.name
+    return str(value)
+
+
+TickObserver = Callable[[py_trees.trees.BehaviourTree, Robot, int], None]
+
+
+class Runner:
+    """Ticks ``root`` against ``robot``; ``observers`` see the tree after every tick."""
+
+    def __init__(self, *, root: py_trees.behaviour.Behaviour, robot: Robot,
+                 max_sim_time: float = 60.0, observers: list[TickObserver] | None = None,
+                 setup_kwargs: dict[str, Any] | None = None, name: str = "") -> None:
+        self.tree = py_trees.trees.BehaviourTree(root)
+        self.robot = robot
+        self.max_sim_time = max_sim_time
+        self.observers = list(observers or [])
+        self.setup_kwargs = {"robot": robot, **(setup_kwargs or {})}
+        self.name = name
+        self.ticks = 0
+        self._phase_time: dict[str, float] = {}
+        self._phases = _PhaseVisitor()
+        self.tree.visitors.append(self._phases)
+
+    def setup(self) -> None:
+        """Set every node up (builds estimators, loads weights): raises on bad input."""
+        self.tree.setup(**self.setup_kwargs)
+
+    def run(self) -> RunResult:
+        started = time.perf_counter()
+        tick_time = 0.0
+        t0 = self.robot.time()
+        status = "FAILURE"
+        limit_reason = None
+        try:
+            while True:
+                tick_started = time.perf_counter()
+                self.tree.tick()
+                tick_time += time.perf_counter() - tick_started
+                self.ticks += 1
+                self._account_phases()
+                for observer in self.observers:
+                    observer(self.tree, self.robot, self.ticks)
+                root_status = self.tree.root.status
+                if root_status in (Status.SUCCESS, Status.FAILURE):
+                    status = root_status.name
+                    break
+                if self.robot.time() - t0 >= self.max_sim_time:
+                    limit_reason = f"sim-time limit of {self.max_sim_time:.0f} s reached"
+                    self.halt()
+                    blackboard.record_failure(f"{self.tree.root.name}: {limit_reason}")
+                    break
+                self.robot.advance(TICK_PERIOD)
+        except KeyboardInterrupt:
+            self.halt()
+            blackboard.record_failure(f"{self.tree.root.name}: interrupted by the user")
+            status = "INTERRUPTED"
+        return self._result(status, time.perf_counter() - started, tick_time,
+                            self.robot.time() - t0)
+
+    def halt(self) -> None:
+        """Halt every running node: each stops what it commanded (torso, arm)."""
+        self.tree.root.stop(Status.INVALID)
+
+    def _account_phases(self) -> None:
+        for phase in self._phases.ticked:
+            self._phase_time[phase] = self._phase_time.get(phase, 0.0) + TICK_PERIOD
+        self._phases.ticked.clear()
+
+    def _result(self, status: str, wall: float, tick_wall: float, sim: float) -> RunResult:
+        values = _blackboard_values()
+        success = status == "SUCCESS"
+        reason = None if success else (blackboard.failure_reason() or "the tree failed")
+        return RunResult(
+            status=status, success=success, failure_reason=reason,
+            angular_error_rad=_find(values, "angular_error_rad"),
+            final_tilt_rad=_find(values, "final_tilt_rad"),
+            phase_durations={k: round(v, 3) for k, v in sorted(self._phase_time.items())},
+            sim_time_s=round(sim, 3), wall_time_s=round(wall, 3),
+            tick_wall_time_s=round(tick_wall, 4), ticks=self.ticks, tree=self.name,
+            failures=list(values.get("/failures") or []),
+            blackboard={k: v for k, v in values.items() if _is_small(v)})
+
+
+class _PhaseVisitor(py_trees.visitors.VisitorBase):
+    """Collects the phases (``PHASE`` class attribute) of the nodes ticked in one tick."""
+
+    def __init__(self) -> None:
+        super().__init__(full=False)
+        self.ticked: set[str] = set()
+
+    def run(self, behaviour: py_trees.behaviour.Behaviour) -> None:
+        phase = getattr(behaviour, "PHASE", None)
+        if phase:
+            self.ticked.add(phase)
+
+
+def _blackboard_values() -> dict[str, Any]:
+    storage = py_trees.blackboard.Blackboard.storage
+    return dict(storage)
+
+
+def _find(values: dict[str, Any], leaf: str) -> float | None:
+    for key, value in values.items():
+        if key.rsplit("/", 1)[-1] == leaf and isinstance(value, (int, float)):
+            return float(value)
+    return None
+
+
+def _is_small(value: Any) -> bool:
+    """Scalars, short strings and small arrays go into the JSON; images do not."""
+    if isinstance(value, (bool, int, float, str)) or value is None:
+        return True
+    size = getattr(value, "size", None)
+    return size is not None and size <= 16
