@@ -1,0 +1,68 @@
+"""`placing-bt run` end to end: exit codes, the JSON result, errors that name what and where."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from placing_bt.cli import main
+
+TREES = Path(__file__).resolve().parents[1] / "trees"
+
+
+def run(tmp_path: Path, *args: str) -> tuple[int, dict | None]:
+    out = tmp_path / "result.json"
+    code = main(["run", *args, "--json", str(out), "--quiet"])
+    return code, json.loads(out.read_text()) if out.exists() else None
+
+
+def test_oracle_placement_succeeds_and_reports(tmp_path: Path) -> None:
+    code, result = run(tmp_path, str(TREES / "place_cuboid.xml"), "--set", "in_hand_deg=25",
+                       "--set", "arm_pose=1")
+    assert code == 0, result
+    assert result["status"] == "SUCCESS" and result["success"] is True
+    assert result["failure_reason"] is None
+    assert result["angular_error_rad"] < 1e-3 and result["final_tilt_rad"] < 0.05
+    phases = result["phase_durations"]
+    assert set(phases) >= {"handover", "estimation", "reorientation", "descent", "release"}
+    assert 1.9 <= phases["reorientation"] <= 2.2 and 3.4 <= phases["release"] <= 3.7
+    assert result["ticks"] == round(result["sim_time_s"] / 0.01) + 1
+
+
+def test_failed_run_exits_1_with_the_node_path_and_reason(tmp_path: Path) -> None:
+    code, result = run(tmp_path, str(TREES / "place_cylinder.xml"),
+                       "--set", "descend_until_contact.timeout=0.3")
+    assert code == 1
+    assert result["status"] == "FAILURE"
+    assert "place/phases/descend/descend_until_contact" in result["failure_reason"]
+    assert "timeout" in result["failure_reason"]
+
+
+@pytest.mark.parametrize("args,expected", [
+    (["--set", "metod=pca"], "did you mean 'method'"),
+    (["--set", "in_hand_deg=thirty"], "in_hand_deg"),
+    (["--set", "method=placenet-tactile", "--set", "weights=/nonexistent/w.pt"],
+     "/nonexistent/w.pt"),
+    (["--set", "descend_until_contct.speed=0.01"], "descend_until_contact"),
+])
+def test_bad_input_exits_2_naming_what(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                       args: list[str], expected: str) -> None:
+    code, result = run(tmp_path, str(TREES / "place_cylinder.xml"), *args)
+    assert code == 2 and result is None
+    assert expected in capsys.readouterr().err
+
+
+def test_malformed_tree_file_exits_2_with_file_and_line(tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str]
+                                                        ) -> None:
+    tree = tmp_path / "bad.xml"
+    tree.write_text('<root BTCPP_format="4" main_tree_to_execute="T">\n'
+                    '  <BehaviorTree ID="T">\n'
+                    '    <DescendUntilContct name="d"/>\n'
+                    "  </BehaviorTree>\n</root>\n")
+    code, _ = run(tmp_path, str(tree))
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "bad.xml:3" in err and "did you mean 'DescendUntilContact'" in err
