@@ -34,7 +34,7 @@ class MyrmexConfig:
 
     engagement: float = 0.0015  # m: how far from its surface the foam still feels an object
     saturation_force: float = 1.0  # N per taxel that reads 1.0
-    shear_crosstalk: float = 0.5  # share of the tangential load read as pressure
+    shear_crosstalk: float = 0.6  # share of the tangential load read as pressure
     shear_stiffness: float = 4000.0  # N/m: lateral foam stiffness (shift = F_t / k)
     max_shear_shift: float = 0.004  # m: the foam tears loose beyond this (slip)
     blur_edge: float = 0.12  # crosstalk weight of each 4-neighbour
