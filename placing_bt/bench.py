@@ -96,8 +96,9 @@ def bench_episode() -> None:
           f" wall: real-time factor {a['sim_time_s'] / a['wall_time_s']:.1f}")
     print(f"executive overhead (ticking + blackboard): {a['tick_wall_time_s']:.3f} s = "
           f"{100 * a['tick_wall_time_s'] / a['wall_time_s']:.1f}% of the episode")
-    print(f"with --record: {b['wall_time_s']:.2f} s wall = {b['wall_time_s'] / a['wall_time_s']:.2f}"
-          f" x without; {size / 1e6:.2f} MB, {size / 1e6 / b['sim_time_s']:.2f} MB per sim second")
+    ratio = b["wall_time_s"] / a["wall_time_s"]
+    print(f"with --record: {b['wall_time_s']:.2f} s wall = {ratio:.2f} x without; "
+          f"{size / 1e6:.2f} MB, {size / 1e6 / b['sim_time_s']:.2f} MB per sim second")
     _bench_ik()
 
 

@@ -120,7 +120,7 @@ class MyrmexPads:
             shifts.append(shift)
         # The foam surface (and the imprint on it) moves with the object by the shear shift, so
         # a taxel reads the undeformed field at its own position minus the shift.
-        sample = np.concatenate([p - s for p, s in zip(points, shifts)])
+        sample = np.concatenate([p - s for p, s in zip(points, shifts, strict=False)])
         inward = np.repeat(np.stack(normals), ROWS * COLS, axis=0)
         gap = distance(sample, inward).reshape(2, ROWS * COLS)
         indentation = np.clip(cfg.engagement - gap, 0.0, None)

@@ -196,7 +196,7 @@ def _parse_entry(path: Path, index: int, data: object) -> ObjectSpec:
                           f"grasp width {size[1] * 1000:.0f} mm exceeds the gripper's "
                           f"{MAX_GRASP_WIDTH * 1000:.0f} mm")
     com = entry.vector("com_offset", default=(0.0, 0.0, 0.0))
-    if any(abs(c) > s / 2 for c, s in zip(com, size)):
+    if any(abs(c) > s / 2 for c, s in zip(com, size, strict=False)):
         raise entry.error("com_offset", f"{com} lies outside the object")
     return ObjectSpec(
         name=entry.text("name"), shape=shape, size=size, radius=radius,

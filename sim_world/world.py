@@ -184,7 +184,7 @@ class SimWorld:
         """Teleport torso + arm to ``q`` (8,) and the fingers to ``opening``, holding there."""
         b = self.bullet
         b.resetJointState(self.robot_id, self._torso, q[0])
-        for index, value in zip(self._arm, q[1:]):
+        for index, value in zip(self._arm, q[1:], strict=False):
             b.resetJointState(self.robot_id, index, value)
         for index in self._fingers:
             b.resetJointState(self.robot_id, index, opening)
@@ -245,7 +245,7 @@ class SimWorld:
         names = [TORSO_JOINT, *ARM_JOINTS, "gripper_left_finger_joint",
                  "gripper_right_finger_joint"]
         states = self.bullet.getJointStates(self.robot_id, [self._joint[n] for n in names])
-        return {name: state[0] for name, state in zip(names, states)}
+        return {name: state[0] for name, state in zip(names, states, strict=False)}
 
     # ------------------------------------------------------------------ commands
     def command_arm(self, positions: np.ndarray) -> None:
