@@ -274,13 +274,14 @@ class SimWorld:
 
     # ------------------------------------------------------------------ sensors
     def _sample(self) -> None:
-        """Take the 100 Hz sample of both pads and the wrist F/T."""
-        output = self.pads.frame(self._pad_states(), self._distance)
+        """Take the 100 Hz sample of both pads and the wrist F/T (one contact query each)."""
+        contacts = self._gripper_contacts()
+        output = self.pads.frame(self._pad_states(contacts), self._distance)
         frame = TactileFrame(stamp=self.time(), pressure=output.pressure, raw=output.raw)
         for hook in self.sensor_hooks:
             frame = hook(self, frame)
         self._frame = frame
-        self._wrench = self._read_wrench()
+        self._wrench = self._wrench_from(contacts)
 
     def tactile(self) -> TactileFrame:
         return self._frame
@@ -288,27 +289,28 @@ class SimWorld:
     def wrench(self) -> np.ndarray:
         return self._wrench
 
-    def _pad_states(self) -> tuple[PadState, PadState]:
+    def _gripper_contacts(self) -> list[tuple]:
+        """Every contact point between a gripper link and the object or the table."""
+        points: list[tuple] = []
+        for other in (self.object_id, self.table_id):
+            if other is not None:
+                points.extend(p for p in self.bullet.getContactPoints(self.robot_id, other)
+                              if p[3] in self._gripper_links)
+        return points
+
+    def _pad_states(self, contacts: list[tuple] | None = None) -> tuple[PadState, PadState]:
+        contacts = self._gripper_contacts() if contacts is None else contacts
+        links = self.bullet.getLinkStates(self.robot_id, self._pad_links,
+                                          computeForwardKinematics=True)
         states = []
-        for link in self._pad_links:
-            pose = self.link_pose(link)
-            normal, tangential, shear = self._pad_contact_forces(link)
-            states.append(PadState(pose.position, pose.rotation, normal, tangential, shear))
+        for link, state in zip(self._pad_links, links, strict=True):
+            rotation = np.array(self.bullet.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+            normal, tangential, shear = _pad_forces(contacts, link, self.object_id)
+            states.append(PadState(np.array(state[4]), rotation, normal, tangential, shear))
         return tuple(states)  # type: ignore[return-value]
 
     def _pad_contact_forces(self, link: int) -> tuple[float, np.ndarray, float]:
-        """Normal force, net friction force (world) and summed friction magnitudes on a pad."""
-        if self.object_id is None:
-            return 0.0, np.zeros(3), 0.0
-        points = self.bullet.getContactPoints(self.robot_id, self.object_id, link, -1)
-        normal, tangential, shear = 0.0, np.zeros(3), 0.0
-        for point in points:
-            normal += point[9]
-            # Friction forces act on body A (the pad) along the two lateral directions.
-            friction = point[10] * np.asarray(point[11]) + point[12] * np.asarray(point[13])
-            tangential += friction
-            shear += float(np.linalg.norm(friction))
-        return normal, tangential, shear
+        return _pad_forces(self._gripper_contacts(), link, self.object_id)
 
     def _distance(self, points: np.ndarray, inward: np.ndarray) -> np.ndarray:
         if self.object_id is None or self.object_spec is None:
@@ -334,7 +336,7 @@ class SimWorld:
                 distance[index] = hit[2] * (behind + reach) - behind
         return distance
 
-    def _read_wrench(self) -> np.ndarray:
+    def _wrench_from(self, contacts: list[tuple]) -> np.ndarray:
         """Wrist F/T: the contact loads on the gripper, in the gripper frame, about its origin.
 
         Bullet's joint reaction forces on a fixed joint drift with the torso's velocity (about
@@ -345,18 +347,14 @@ class SimWorld:
         """
         gripper = self.gripper_pose()
         force, torque = np.zeros(3), np.zeros(3)
-        for other in (self.object_id, self.table_id):
-            if other is None:
-                continue
-            for point in self.bullet.getContactPoints(self.robot_id, other):
-                if point[3] not in self._gripper_links:
-                    continue
-                # contactNormalOnB points from B (the other body) to A (the gripper).
-                f = point[9] * np.asarray(point[7])
-                f = f + point[10] * np.asarray(point[11]) + point[12] * np.asarray(point[13])
-                lever = np.asarray(point[5]) - gripper.position
-                force += f
-                torque += np.cross(lever, f)
+        if contacts:
+            rows = np.array([[p[9], *p[7], p[10], *p[11], p[12], *p[13], *p[5]]
+                             for p in contacts])
+            # contactNormalOnB points from B (object or table) to A (the gripper).
+            forces = (rows[:, :1] * rows[:, 1:4] + rows[:, 4:5] * rows[:, 5:8]
+                      + rows[:, 8:9] * rows[:, 9:12])
+            force = forces.sum(axis=0)
+            torque = np.cross(rows[:, 12:15] - gripper.position, forces).sum(axis=0)
         wrench = np.concatenate([gripper.rotation.T @ force, gripper.rotation.T @ torque])
         if self.config.wrench_noise_sd > 0:
             sd = self.config.wrench_noise_sd
@@ -365,7 +363,7 @@ class SimWorld:
 
     def tare_wrench(self) -> None:
         self._wrench_tare = np.zeros(6)
-        self._wrench_tare = self._read_wrench()
+        self._wrench_tare = self._wrench_from(self._gripper_contacts())
         self._wrench = np.zeros(6)
 
     # ------------------------------------------------------------------ kinematics
@@ -511,6 +509,21 @@ class SimWorld:
 
 
 DEFAULT_GROUP, OBJECT_GROUP, ALL_GROUPS = 1, 2, 0xFFFF
+
+
+def _pad_forces(contacts: list[tuple], link: int,
+                object_id: int | None) -> tuple[float, np.ndarray, float]:
+    """Normal force, net friction force (world) and summed friction magnitudes on one pad
+    from the object (friction forces act on body A, the pad, along the lateral directions)."""
+    normal, tangential, shear = 0.0, np.zeros(3), 0.0
+    for point in contacts:
+        if point[3] != link or point[2] != object_id:
+            continue
+        normal += point[9]
+        friction = point[10] * np.asarray(point[11]) + point[12] * np.asarray(point[13])
+        tangential += friction
+        shear += float(np.linalg.norm(friction))
+    return normal, tangential, shear
 
 
 def _quaternion(rotation: np.ndarray) -> list[float]:
