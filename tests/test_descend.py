@@ -35,10 +35,11 @@ class FirstContact:
 
     def __init__(self) -> None:
         self.torso: float | None = None
+        self.time: float | None = None
 
     def __call__(self, tree: object, robot: SimWorld, tick: int) -> None:
         if self.torso is None and robot.object_table_contact():
-            self.torso = robot.torso_position()
+            self.torso, self.time = robot.torso_position(), robot.time()
 
 
 @pytest.mark.parametrize("detector", ["tactile", "ft"])
@@ -54,6 +55,10 @@ def test_descent_stops_within_5_mm_of_first_contact(world: SimWorld, detector: s
     result = runner.run()
     assert result.status == "SUCCESS", result.failure_reason
     assert contact.torso is not None, "the object touched the table"
+    # The observer sees contact after the tick that read the sample; the detector fires on
+    # the first sample taken after it: lag = detection tick - first contact tick.
+    lag = py_trees.blackboard.Blackboard.get("/contact_time") - contact.time
+    assert -1e-9 <= lag <= (0.030 if detector == "tactile" else 0.010) + 1e-9, f"lag {lag:.3f} s"
     world.advance(0.3)  # the stop command must hold: the torso does not creep on
     assert abs(world.torso_position() - contact.torso) < 0.005
 
