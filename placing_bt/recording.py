@@ -1,0 +1,610 @@
+"""Rerun recordings of placing runs: ``Recorder`` is a runner observer that writes one ``.rrd``.
+
+What a recording holds (timelines ``sim_time`` (duration) and ``tick`` (sequence)):
+
+- ``world/tiago/...``: the robot from its URDF (Rerun's URDF support), animated by one
+  transform per moving joint under ``tf/<joint>``; ``world/table`` (static), ``world/object``
+  (ground-truth pose); ``world/normals/{true,estimated}`` (Arrows3D at the object, both carried
+  with it) and ``world/normals/correction_axis``.
+- ``tactile/{left,right,merged}``: the pads as colour-mapped images, every tick; the merged
+  image ``(left + fliplr(right)) / 2`` with the estimator's line in ``tactile/merged/estimate``.
+- ``signals/...``: wrist force and torque, torso height, finger opening, the contact detector's
+  statistic against its threshold and the detected contact.
+- ``ik/...``: the reorientation IK's errors per seed and the chosen seed.
+- ``tree/log`` (every status change, TextLog), ``tree/state`` (the tree, when it changed),
+  ``result`` (the run's outcome).
+
+Per-tick cost is kept small (the target: <= 20 % of an episode's wall time): a tick appends one
+row of samples to a buffer, sent as columns every ``FLUSH_TICKS`` ticks with the joint
+transforms computed in one vectorised pass; only events (status changes, a new estimate, the IK
+report) are logged when they happen. The stream is a dedicated ``rr.RecordingStream`` (never
+the global one), so several runs in one process each get their own file.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+import numpy as np
+import py_trees
+import rerun as rr
+import rerun.blueprint as rrb
+from py_trees.common import Status
+from scipy.spatial.transform import Rotation
+
+from placing_bt import blackboard
+from placing_bt.robot import TORSO_JOINT
+
+if TYPE_CHECKING:
+    from placing_bt.runner import RunResult
+    from sim_world.objects import ObjectSpec
+    from sim_world.world import SimWorld
+
+SIM_TIME = "sim_time"
+TICK = "tick"
+FLUSH_TICKS = 500  # ticks buffered before they are sent as columns (5 s of sim time)
+FINGER_JOINTS = ("gripper_left_finger_joint", "gripper_right_finger_joint")
+ROOT_FRAME = "base_footprint"  # the URDF's root link, fixed at the world origin
+ARROW_LENGTH = 0.15  # m: normals are unit vectors, drawn this long from the object
+TACTILE_ENTITIES = ("tactile/left", "tactile/right", "tactile/merged")
+IMAGE_SIZE = 16
+LINE_HALF_LENGTH = 10.0  # taxels: the estimator's line is drawn across the whole image
+MESH_SUFFIXES = (".obj", ".stl", ".glb", ".gltf")  # what Asset3D reads
+
+_STATUS_LEVEL = {Status.FAILURE: "ERROR", Status.SUCCESS: "INFO", Status.RUNNING: "INFO",
+                 Status.INVALID: "DEBUG"}
+_XYZ = [(230, 70, 70), (70, 200, 70), (70, 110, 230)]
+_TRUE_COLOUR, _ESTIMATE_COLOUR, _CORRECTION_COLOUR = (40, 200, 80), (240, 140, 20), (200, 60, 200)
+
+
+class _ObjectSample(NamedTuple):
+    position: np.ndarray  # (3,) object frame origin, world
+    rotation: np.ndarray  # (3, 3) R_world_object
+    normal_true: np.ndarray  # (3,) placing normal, object frame (ground truth)
+    normal_estimated: np.ndarray | None  # (3,) the estimate carried into the object frame
+
+
+class _TickRow(NamedTuple):
+    """Everything sampled in one tick; appended as one row, so an interrupt never leaves a
+    half-recorded tick."""
+
+    tick: int
+    nanos: int  # sim time, ns
+    q: list[float]  # the animated joints, in Recorder._joint_names order
+    pressure: np.ndarray  # (2, 16, 16)
+    wrench: np.ndarray  # (6,)
+    obj: _ObjectSample | None
+    contact: tuple[float, float] | None  # (statistic, threshold) while the detector runs
+
+
+class _JointAnimator:
+    """Transforms of one URDF joint for many values at once (``UrdfJoint.compute_transform``
+    vectorised: the per-value Python path costs more than the physics it records)."""
+
+    def __init__(self, joint: rr.urdf.UrdfJoint) -> None:
+        self.name = joint.name
+        self.prismatic = joint.joint_type == "prismatic"
+        self.origin = Rotation.from_euler("xyz", joint.origin_rpy)  # URDF: fixed-axis rpy
+        self.xyz = np.asarray(joint.origin_xyz, dtype=float)
+        self.axis = np.asarray(joint.axis, dtype=float)
+        self.parent, self.child = joint.parent_link, joint.child_link
+
+    def transforms(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(translations (n, 3), quaternions xyzw (n, 4)) of the child in the parent link."""
+        n = len(values)
+        if self.prismatic:
+            offsets = self.origin.apply(np.outer(values, self.axis))
+            return self.xyz + offsets, np.tile(self.origin.as_quat(), (n, 1))
+        rotation = self.origin * Rotation.from_rotvec(np.outer(values, self.axis))
+        return np.tile(self.xyz, (n, 1)), rotation.as_quat()
+
+    def columns(self, values: np.ndarray) -> rr.ComponentColumnList:
+        translations, quaternions = self.transforms(values)
+        n = len(values)
+        return rr.Transform3D.columns(translation=translations, quaternion=quaternions,
+                                      parent_frame=np.full(n, self.parent),
+                                      child_frame=np.full(n, self.child))
+
+
+class _BlackboardWatch:
+    """Reads blackboard values by the last component of their key ("/place/ik_report" ->
+    "ik_report"); the key index is rebuilt only when keys are added or removed."""
+
+    def __init__(self, leaves: Sequence[str]) -> None:
+        self.leaves = tuple(leaves)
+        self._size = -1
+        self._keys: dict[str, str] = {}
+
+    def values(self) -> dict[str, Any]:
+        storage = py_trees.blackboard.Blackboard.storage
+        if len(storage) != self._size:
+            self._size = len(storage)
+            wanted = set(self.leaves)
+            self._keys = {key.rsplit("/", 1)[-1]: key for key in storage
+                          if key.rsplit("/", 1)[-1] in wanted}
+        return {leaf: storage.get(key) for leaf, key in self._keys.items()}
+
+
+class Recorder:
+    """Runner observer writing a Rerun recording of one run to ``path``.
+
+    ``Recorder(path, world=..., tree_root=...)`` logs the static scene at once; the runner then
+    calls ``recorder(tree, robot, tick)`` after every tick; ``close(result)`` (idempotent; also
+    after a failure, an exception or Ctrl-C) logs the outcome and completes the file.
+    ``with Recorder(...) as rec:`` closes on leaving the block.
+    """
+
+    def __init__(self, path: Path | str, *, world: SimWorld,
+                 tree_root: py_trees.behaviour.Behaviour, application_id: str = "placing_bt",
+                 recording_name: str | None = None) -> None:
+        self.path = Path(path)
+        self.world = world
+        self.tree_root = tree_root
+        self.closed = False
+        self.ticks = 0
+        self._now = (0, _nanos(world.time()))  # (tick, sim ns) that events are logged at
+        self._rows: list[_TickRow] = []
+        self._nodes = list(tree_root.iterate())
+        self._paths = [_node_path(node) for node in self._nodes]
+        self._statuses = [Status.INVALID] * len(self._nodes)
+        # Blackboard keys (by leaf name) logged when their value changes, with their handlers.
+        self._events: dict[str, Callable[[Any, dict[str, Any]], None]] = {
+            "estimate_overlay": self._on_overlay,
+            "placing_normal_world": self._on_estimate,
+            "correction_axis": self._on_correction,
+            "ik_report": self._on_ik_report,
+            "contact_time": self._on_contact_time,
+        }
+        self._blackboard = _BlackboardWatch(
+            [*self._events, "contact_signal", "correction_angle"])
+        self._seen: dict[str, Any] = {}  # the value last handled per key (held: identity works)
+        self._object_key: tuple[int | None, str | None] = (None, None)
+        self._normal_true: np.ndarray | None = None
+        self._normal_estimated: np.ndarray | None = None
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.stream = rr.RecordingStream(application_id, make_default=False,
+                                         make_thread_default=False)
+        self.stream.save(self.path, default_blueprint=default_blueprint())
+        self.stream.send_recording_name(recording_name or self.path.stem)
+        self._log_static_scene()
+
+    # ------------------------------------------------------------------ context manager
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 traceback: TracebackType | None) -> None:
+        if exc is not None and not self.closed:
+            self._log_text("tree/log", f"run aborted: {type(exc).__name__}: {exc}", "ERROR")
+        self.close(None)
+
+    # ------------------------------------------------------------------ static scene
+    def _log_static_scene(self) -> None:
+        s = self.stream
+        urdf = rr.urdf.UrdfTree.from_file_path(self.world.kinematics_urdf(),
+                                               entity_path_prefix="world")
+        urdf.log_urdf_to_recording(recording=s)
+        joints = {joint.name: joint for joint in urdf.joints()}
+        self._joint_names = [name for name in self.world.joint_states() if name in joints]
+        self._animators = [_JointAnimator(joints[name]) for name in self._joint_names]
+        # The URDF's frames hang off its root link: attach that to the entity frame of `world`.
+        s.log("tf/world", rr.Transform3D(parent_frame="tf#/world", child_frame=ROOT_FRAME),
+              static=True)
+        if self.world.table_id is not None:
+            self._log_table()
+        fmt = rr.components.ImageFormat(width=IMAGE_SIZE, height=IMAGE_SIZE,
+                                        channel_datatype="F16")
+        for entity in TACTILE_ENTITIES:
+            # Format and colour map once; each tick then sends only its pixels (float16: the
+            # pads resolve 12 bits, half precision keeps 11 and halves the file).
+            s.log(entity, rr.DepthImage.from_fields(format=fmt, meter=1.0, colormap="Viridis",
+                                                    depth_range=[0.0, 1.0]), static=True)
+        s.log("tactile/merged/estimate", rr.LineStrips2D.from_fields(
+            colors=[(255, 60, 60)], radii=[0.15], draw_order=[10.0]), static=True)
+        styles: dict[str, Any] = {
+            "signals/wrench/force": rr.SeriesLines(names=["fx", "fy", "fz"], colors=_XYZ),
+            "signals/wrench/torque": rr.SeriesLines(names=["tx", "ty", "tz"], colors=_XYZ),
+            "signals/torso_height": rr.SeriesLines(names=["torso lift (m)"]),
+            "signals/finger_opening": rr.SeriesLines(names=["finger opening (m)"]),
+            "signals/contact/value": rr.SeriesLines(names=["contact statistic"],
+                                                    colors=[(60, 140, 230)]),
+            "signals/contact/threshold": rr.SeriesLines(names=["threshold"],
+                                                        colors=[(230, 60, 60)]),
+            "signals/contact/detected": rr.SeriesPoints(
+                names=["contact detected"], colors=[(255, 200, 0)], markers=["diamond"],
+                marker_sizes=[6.0]),
+        }
+        for entity, style in styles.items():
+            s.log(entity, style, static=True)
+        for name, colour in (("true", _TRUE_COLOUR), ("estimated", _ESTIMATE_COLOUR)):
+            s.log(f"world/normals/{name}", rr.Arrows3D.from_fields(
+                colors=[colour], radii=[0.004], labels=[f"{name} placing normal"]), static=True)
+
+    def _log_table(self) -> None:
+        table = self.world.config.table
+        half = [(table.x_range[1] - table.x_range[0]) / 2,
+                (table.y_range[1] - table.y_range[0]) / 2, table.thickness / 2]
+        centre = [(table.x_range[0] + table.x_range[1]) / 2,
+                  (table.y_range[0] + table.y_range[1]) / 2, table.height - table.thickness / 2]
+        self.stream.log("world/table", rr.Boxes3D(
+            half_sizes=[half], centers=[centre], colors=[(140, 100, 75)], fill_mode="solid"),
+            static=True)
+
+    # ------------------------------------------------------------------ per tick
+    def __call__(self, tree: py_trees.trees.BehaviourTree, robot: Any, tick: int) -> None:
+        if self.closed:
+            return
+        world = self.world
+        self.ticks = tick
+        self._now = (tick, _nanos(world.time()))
+        joints = world.joint_states()
+        values = self._blackboard.values()
+        self._record_statuses()  # first: the events below are what these nodes wrote
+        self._handle_events(values)
+        obj = self._sample_object()  # after the events: it carries this tick's estimate
+        self._rows.append(_TickRow(
+            tick=tick, nanos=self._now[1], q=[joints[name] for name in self._joint_names],
+            pressure=world.tactile().pressure, wrench=world.wrench(), obj=obj,
+            contact=self._contact_sample(values)))
+        if len(self._rows) >= FLUSH_TICKS:
+            self._flush()
+
+    def _sample_object(self) -> _ObjectSample | None:
+        world = self.world
+        spec = world.object_spec
+        key = (world.object_id, spec.name if spec is not None else None)
+        if key != self._object_key:
+            self._object_key = key
+            self._log_object_shape(spec)
+        if spec is None or self._normal_true is None:
+            return None
+        pose = world.object_pose()
+        return _ObjectSample(pose.position, pose.rotation, self._normal_true,
+                             self._normal_estimated)
+
+    def _contact_sample(self, values: dict[str, Any]) -> tuple[float, float] | None:
+        signal = values.get("contact_signal")
+        if not isinstance(signal, dict) or signal is self._seen.get("contact_signal"):
+            return None  # the detector writes a new dict each tick; the last one stays behind
+        self._seen["contact_signal"] = signal
+        return float(signal.get("value", math.nan)), float(signal.get("threshold", math.nan))
+
+    def _handle_events(self, values: dict[str, Any]) -> None:
+        for key, handler in self._events.items():
+            value = values.get(key)
+            if value is None or value is self._seen.get(key):
+                continue
+            self._seen[key] = value
+            handler(value, values)
+
+    def _record_statuses(self) -> None:
+        current = [node.status for node in self._nodes]
+        if current == self._statuses:
+            return
+        for i, (old, new) in enumerate(zip(self._statuses, current, strict=True)):
+            if old is not new:
+                self._log_status_change(self._nodes[i], self._paths[i], old, new)
+        self._statuses = current
+        # The whole tree only when something changed: a few dozen documents per episode.
+        self._log_at("tree/state", rr.TextDocument(
+            py_trees.display.unicode_tree(self.tree_root, show_status=True)))
+
+    def _log_status_change(self, node: py_trees.behaviour.Behaviour, path: str, old: Status,
+                           new: Status) -> None:
+        text = f"{path}: {old.name} -> {new.name}"
+        level = _STATUS_LEVEL[new]
+        if new is Status.FAILURE:
+            why = node.feedback_message or ""
+            if not why and not node.children:
+                why = blackboard.failure_reason() or ""
+            if why:
+                text += f": {why}"
+            # The node that failed is an error; composites passing the failure up are warnings.
+            level = "ERROR" if node.feedback_message or not node.children else "WARN"
+        elif new is Status.SUCCESS and node.feedback_message:
+            text += f" ({node.feedback_message})"
+        elif new is Status.INVALID and old is Status.RUNNING:
+            level = "WARN"  # halted: a limit, Ctrl-C or a decorator stopped it mid-action
+        self._log_text("tree/log", text, level)
+
+    def _log_object_shape(self, spec: ObjectSpec | None) -> None:
+        """The object's geometry in its own frame; its pose is sent per tick as a transform."""
+        self._normal_estimated = None  # a new object: the last estimate was of another one
+        if self._normal_true is not None:
+            # Drop the last object's shape first: a cylinder must not keep a box's sizes.
+            self._log_at("world/object", rr.Clear(recursive=False))
+        if spec is None:
+            self._normal_true = None
+            return
+        self._normal_true = spec.R_object_placing[:, 2].copy()
+        colour = tuple(int(255 * c) for c in spec.colour)
+        if spec.shape == "cylinder":
+            shape: Any = rr.Cylinders3D(lengths=[spec.size[2]], radii=[spec.radius],
+                                        colors=[colour], fill_mode="solid")
+        elif (spec.shape == "mesh" and spec.mesh is not None
+              and spec.mesh.suffix.lower() in MESH_SUFFIXES):
+            shape = rr.Asset3D(path=spec.mesh, albedo_factor=colour)
+            self._log_at("world/object", rr.InstancePoses3D(scales=[[spec.mesh_scale] * 3]))
+        else:  # a box, or a mesh Rerun cannot read: its bounding box
+            shape = rr.Boxes3D(half_sizes=[[s / 2 for s in spec.size]], colors=[colour],
+                               fill_mode="solid")
+        self._log_at("world/object", shape)
+        self._log_text("tree/log", f"object '{spec.name}' ({spec.shape}) in the world", "INFO")
+
+    # ------------------------------------------------------------------ events (on change)
+    def _on_overlay(self, overlay: Any, values: dict[str, Any]) -> None:
+        if not isinstance(overlay, dict):
+            return
+        angle, centre = overlay.get("angle_rad"), overlay.get("centre_rc")
+        method = overlay.get("method", "?")
+        if angle is None or centre is None:
+            self._log_at("tactile/merged/estimate", rr.Clear(recursive=False))
+            return
+        row, col = float(centre[0]), float(centre[1])
+        # angle: from the row axis towards +column; image x = column, y = row, and pixel
+        # (r, c) covers [c, c + 1] x [r, r + 1].
+        d = np.array([math.sin(angle), math.cos(angle)]) * LINE_HALF_LENGTH
+        c = np.array([col + 0.5, row + 0.5])
+        self._log_at("tactile/merged/estimate", rr.LineStrips2D(
+            [[c - d, c + d]], labels=[f"{method}: {math.degrees(angle):.1f} deg"]))
+
+    def _on_estimate(self, normal_world: Any, values: dict[str, Any]) -> None:
+        normal_world = np.asarray(normal_world, dtype=float)
+        text = f"estimated placing normal (world) {np.round(normal_world, 3).tolist()}"
+        if self.world.object_spec is not None and self._normal_true is not None:
+            # Carried with the object from now on, like the true normal: while it is held,
+            # both turn with the gripper, and their angle is the estimation error.
+            rotation = self.world.object_pose().rotation
+            self._normal_estimated = rotation.T @ normal_world
+            error = math.degrees(math.acos(float(np.clip(
+                self._normal_estimated @ self._normal_true, -1.0, 1.0))))
+            text += f", {error:.2f} deg from the true one"
+        self._log_text("tree/log", text, "INFO")
+
+    def _on_correction(self, axis: Any, values: dict[str, Any]) -> None:
+        angle = float(values.get("correction_angle") or 0.0)
+        gripper = self.world.gripper_pose()
+        origin = (self.world.object_pose().position if self.world.object_spec is not None
+                  else gripper.position)
+        vector = gripper.rotation @ np.asarray(axis, dtype=float) * ARROW_LENGTH
+        self._log_at("world/normals/correction_axis", rr.Arrows3D(
+            vectors=[vector], origins=[origin], colors=[_CORRECTION_COLOUR], radii=[0.004],
+            labels=[f"correction axis, {math.degrees(angle):.1f} deg"]))
+
+    def _on_ik_report(self, report: Any, values: dict[str, Any]) -> None:
+        if not isinstance(report, dict):
+            return
+        candidates = list(report.get("candidates") or [])
+        if candidates:
+            for error in ("rotation_error", "position_error"):
+                bars = [float(c.get(error, math.nan)) for c in candidates]
+                self._log_at(f"ik/{error}", rr.BarChart(np.nan_to_num(bars, nan=-1.0)))
+        self._log_at("ik/report", rr.TextDocument(_ik_markdown(report, candidates),
+                                                   media_type=rr.MediaType.MARKDOWN))
+        self._log_text("tree/log", f"IK: seed {report.get('seed')}, rotation error "
+                       f"{_fmt(report.get('rotation_error'))} rad, fallback "
+                       f"{report.get('fallback_used')}",
+                       "INFO" if report.get("success") else "ERROR")
+
+    def _on_contact_time(self, contact_time: Any, values: dict[str, Any]) -> None:
+        signal = values.get("contact_signal")
+        value = float(signal.get("value", 0.0)) if isinstance(signal, dict) else 0.0
+        at = _nanos(float(contact_time))
+        self._log_at("signals/contact/detected", rr.Scalars(value), nanos=at)
+        self._log_at("tree/log", rr.TextLog(f"contact detected at {float(contact_time):.3f} s "
+                                            f"(statistic {value:.4f})", level="INFO"), nanos=at)
+
+    # ------------------------------------------------------------------ batched columns
+    def _flush(self) -> None:
+        """Send the buffered ticks as columns: one chunk per entity and batch."""
+        rows, self._rows = self._rows, []
+        if not rows:
+            return
+        ticks = np.fromiter((r.tick for r in rows), dtype=np.int64, count=len(rows))
+        nanos = np.fromiter((r.nanos for r in rows), dtype=np.int64, count=len(rows))
+        every = _time_columns(ticks, nanos)
+        q = np.asarray([r.q for r in rows], dtype=float)
+        for i, animator in enumerate(self._animators):
+            self._send(f"tf/{animator.name}", every, animator.columns(q[:, i]))
+        self._send_tactile(every, np.asarray([r.pressure for r in rows], dtype=np.float32))
+        wrench = np.asarray([r.wrench for r in rows], dtype=float)
+        self._send("signals/wrench/force", every, rr.Scalars.columns(scalars=wrench[:, :3]))
+        self._send("signals/wrench/torque", every, rr.Scalars.columns(scalars=wrench[:, 3:]))
+        names = self._joint_names
+        if TORSO_JOINT in names:
+            self._send("signals/torso_height", every,
+                       rr.Scalars.columns(scalars=q[:, names.index(TORSO_JOINT)]))
+        fingers = [names.index(name) for name in FINGER_JOINTS if name in names]
+        if fingers:
+            self._send("signals/finger_opening", every,
+                       rr.Scalars.columns(scalars=q[:, fingers].mean(axis=1)))
+        self._send_objects(rows, ticks, nanos)
+        self._send_contact(rows, ticks, nanos)
+
+    def _send(self, entity: str, indexes: list[rr.TimeColumn], columns: Any) -> None:
+        self.stream.send_columns(entity, indexes=indexes, columns=columns)
+
+    def _send_tactile(self, indexes: list[rr.TimeColumn], pressure: np.ndarray) -> None:
+        merged = 0.5 * (pressure[:, 0] + pressure[:, 1, :, ::-1])  # CONVENTIONS.md
+        n = len(pressure)
+        for entity, images in zip(TACTILE_ENTITIES, (pressure[:, 0], pressure[:, 1], merged),
+                                  strict=True):
+            pixels = np.ascontiguousarray(images, dtype=np.float16).reshape(n, -1)
+            self._send(entity, indexes, rr.DepthImage.columns(buffer=pixels.view(np.uint8)))
+
+    def _send_objects(self, rows: list[_TickRow], ticks: np.ndarray, nanos: np.ndarray) -> None:
+        held = [i for i, r in enumerate(rows) if r.obj is not None]
+        if not held:
+            return
+        samples = [rows[i].obj for i in held]
+        position = np.asarray([s.position for s in samples], dtype=float)
+        rotation = np.asarray([s.rotation for s in samples], dtype=float)
+        indexes = _time_columns(ticks[held], nanos[held])
+        self._send("world/object", indexes, rr.Transform3D.columns(
+            translation=position, quaternion=Rotation.from_matrix(rotation).as_quat()))
+        true = np.asarray([s.normal_true for s in samples], dtype=float)
+        self._send_arrows("world/normals/true", indexes, position,
+                          np.einsum("nij,nj->ni", rotation, true))
+        estimated = [k for k, s in enumerate(samples) if s.normal_estimated is not None]
+        if estimated:
+            vectors = np.asarray([samples[k].normal_estimated for k in estimated], dtype=float)
+            self._send_arrows("world/normals/estimated",
+                              _time_columns(ticks[held][estimated], nanos[held][estimated]),
+                              position[estimated],
+                              np.einsum("nij,nj->ni", rotation[estimated], vectors))
+
+    def _send_arrows(self, entity: str, indexes: list[rr.TimeColumn], origins: np.ndarray,
+                     directions: np.ndarray) -> None:
+        self._send(entity, indexes, rr.Arrows3D.columns(vectors=directions * ARROW_LENGTH,
+                                                        origins=origins))
+
+    def _send_contact(self, rows: list[_TickRow], ticks: np.ndarray, nanos: np.ndarray) -> None:
+        active = [i for i, r in enumerate(rows) if r.contact is not None]
+        if not active:
+            return
+        values = np.asarray([rows[i].contact for i in active], dtype=float)
+        indexes = _time_columns(ticks[active], nanos[active])
+        self._send("signals/contact/value", indexes, rr.Scalars.columns(scalars=values[:, 0]))
+        self._send("signals/contact/threshold", indexes,
+                   rr.Scalars.columns(scalars=values[:, 1]))
+
+    # ------------------------------------------------------------------ logging helpers
+    def _log_at(self, entity: str, archetype: Any, *, nanos: int | None = None) -> None:
+        """Log an event at the last observed tick (tick 0: before the first one)."""
+        tick, now = self._now
+        self.stream.set_time(TICK, sequence=tick)
+        self.stream.set_time(SIM_TIME, duration=np.timedelta64(now if nanos is None else nanos,
+                                                               "ns"))
+        self.stream.log(entity, archetype)
+
+    def _log_text(self, entity: str, text: str, level: str) -> None:
+        self._log_at(entity, rr.TextLog(text, level=level))
+
+    # ------------------------------------------------------------------ the end
+    def close(self, result: RunResult | None = None) -> None:
+        """Log the outcome, flush and complete the file; safe to call more than once."""
+        if self.closed:
+            return
+        self.closed = True
+        try:
+            self._flush()
+            self._record_statuses()  # a halt after the last tick resets nodes to INVALID
+            self._log_result(result)
+        finally:
+            self.stream.flush()
+            self.stream.disconnect()
+
+    def _log_result(self, result: RunResult | None) -> None:
+        if result is None:
+            status = "UNFINISHED"
+            reason = blackboard.failure_reason() or (
+                "the run ended without a result (an exception or an interrupt)")
+        else:
+            status, reason = result.status, result.failure_reason
+        level = "INFO" if status == "SUCCESS" else "ERROR"
+        line = f"result: {status}" + (f": {reason}" if reason else "")
+        self._log_text("tree/log", line, level)
+        self._log_text("result", line, level)
+        self._log_at("result", rr.TextDocument(_result_markdown(status, reason, result),
+                                                media_type=rr.MediaType.MARKDOWN))
+
+
+def _nanos(seconds: float) -> int:
+    return round(seconds * 1e9)
+
+
+def _time_columns(ticks: np.ndarray, nanos: np.ndarray) -> list[rr.TimeColumn]:
+    return [rr.TimeColumn(TICK, sequence=ticks),
+            rr.TimeColumn(SIM_TIME, duration=nanos.astype("timedelta64[ns]"))]
+
+
+def _node_path(node: py_trees.behaviour.Behaviour) -> str:
+    names = []
+    current: py_trees.behaviour.Behaviour | None = node
+    while current is not None:
+        names.append(current.name)
+        current = current.parent
+    return "/".join(reversed(names))
+
+
+def _fmt(value: Any) -> str:
+    return f"{value:.3g}" if isinstance(value, (int, float)) else str(value)
+
+
+def _ik_markdown(report: dict[str, Any], candidates: list[dict[str, Any]]) -> str:
+    chosen = report.get("seed")
+    lines = [f"**IK**: success {report.get('success')}, chosen seed **{chosen}**, fallback "
+             f"{report.get('fallback_used')}", "", str(report.get("reason", "")), "",
+             "| # | seed | converged | rotation error | position error | below wrist | "
+             "joint distance |", "|---|---|---|---|---|---|---|"]
+    for i, c in enumerate(candidates):
+        mark = " (chosen)" if c.get("seed") == chosen else ""
+        lines.append(f"| {i} | {c.get('seed')}{mark} | {c.get('converged')} | "
+                     f"{_fmt(c.get('rotation_error'))} | {_fmt(c.get('position_error'))} | "
+                     f"{c.get('below_wrist')} | {_fmt(c.get('joint_distance'))} |")
+    return "\n".join(lines)
+
+
+def _result_markdown(status: str, reason: str | None, result: RunResult | None) -> str:
+    lines = [f"# {status}", "", f"**failure reason**: {reason}" if reason else "no failure"]
+    if result is not None:
+        lines += ["", f"- ticks: {result.ticks}", f"- sim time: {result.sim_time_s} s",
+                  f"- wall time: {result.wall_time_s} s",
+                  f"- angular error: {_fmt(result.angular_error_rad)} rad",
+                  f"- final tilt: {_fmt(result.final_tilt_rad)} rad",
+                  f"- phases: {result.phase_durations}"]
+        lines += [f"- failure: {failure}" for failure in result.failures]
+    return "\n".join(lines)
+
+
+def default_blueprint() -> rrb.Blueprint:
+    """The 3D world, the three pad images, the signals and the tree log."""
+    world = rrb.Spatial3DView(name="world", origin="world", overrides={
+        "world/tiago/collision_geometries": rrb.EntityBehavior(visible=False)})
+    pads = rrb.Horizontal(
+        rrb.Spatial2DView(name="left pad", origin="tactile/left"),
+        rrb.Spatial2DView(name="right pad", origin="tactile/right"),
+        rrb.Spatial2DView(name="merged + estimate", origin="tactile/merged"))
+    signals = rrb.Tabs(
+        rrb.TimeSeriesView(name="contact", origin="signals/contact"),
+        rrb.TimeSeriesView(name="wrist force", origin="signals/wrench/force"),
+        rrb.TimeSeriesView(name="wrist torque", origin="signals/wrench/torque"),
+        rrb.TimeSeriesView(name="torso & fingers", origin="signals",
+                           contents=["signals/torso_height", "signals/finger_opening"]))
+    text = rrb.Tabs(
+        rrb.TextLogView(name="tree log", origin="/", contents=["tree/log"]),
+        rrb.TextDocumentView(name="tree", origin="tree/state"),
+        rrb.TextDocumentView(name="result", origin="result"),
+        rrb.TextDocumentView(name="IK", origin="ik/report"),
+        rrb.BarChartView(name="IK rotation error", origin="ik/rotation_error"))
+    return rrb.Blueprint(
+        rrb.Horizontal(rrb.Vertical(world, text, row_shares=[3, 2]),
+                       rrb.Vertical(pads, signals, row_shares=[1, 2]), column_shares=[3, 2]),
+        collapse_panels=True)
+
+
+def rerun_executable() -> str:
+    """The ``rerun`` CLI of this interpreter's environment (else the one on PATH)."""
+    beside = Path(sys.executable).with_name("rerun")
+    if beside.exists():
+        return str(beside)
+    found = shutil.which("rerun")
+    if found is None:
+        raise FileNotFoundError("no 'rerun' executable next to the interpreter or on PATH")
+    return found
+
+
+def verify_recording(path: Path | str) -> None:
+    """Run ``rerun rrd verify PATH``; raise RuntimeError with its output if it fails."""
+    proc = subprocess.run([rerun_executable(), "rrd", "verify", str(path)],
+                          capture_output=True, text=True, timeout=120, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f"rerun rrd verify {path} failed (exit {proc.returncode}):\n"
+                           f"{proc.stdout}{proc.stderr}")
