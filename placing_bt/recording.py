@@ -40,6 +40,7 @@ from py_trees.common import Status
 from scipy.spatial.transform import Rotation
 
 from placing_bt import blackboard
+from placing_bt.behaviours.base import node_path
 from placing_bt.robot import TORSO_JOINT
 
 if TYPE_CHECKING:
@@ -152,7 +153,7 @@ class Recorder:
         self._now = (0, _nanos(world.time()))  # (tick, sim ns) that events are logged at
         self._rows: list[_TickRow] = []
         self._nodes = list(tree_root.iterate())
-        self._paths = [_node_path(node) for node in self._nodes]
+        self._paths = [node_path(node) for node in self._nodes]
         self._statuses = [Status.INVALID] * len(self._nodes)
         # Blackboard keys (by leaf name) logged when their value changes, with their handlers.
         self._events: dict[str, Callable[[Any, dict[str, Any]], None]] = {
@@ -525,13 +526,6 @@ def _time_columns(ticks: np.ndarray, nanos: np.ndarray) -> list[rr.TimeColumn]:
             rr.TimeColumn(SIM_TIME, duration=nanos.astype("timedelta64[ns]"))]
 
 
-def _node_path(node: py_trees.behaviour.Behaviour) -> str:
-    names = []
-    current: py_trees.behaviour.Behaviour | None = node
-    while current is not None:
-        names.append(current.name)
-        current = current.parent
-    return "/".join(reversed(names))
 
 
 def _fmt(value: Any) -> str:

@@ -23,7 +23,7 @@ import py_trees
 from lxml import etree
 from py_trees.behaviour import Behaviour
 
-from placing_bt.behaviours.base import Binding, Literal, Reference, scoped_key
+from placing_bt.behaviours.base import Binding, Literal, Reference, node_path, scoped_key
 from placing_bt.behaviours.control import CONTROL_NODES, SetBlackboard, SubTreeNode
 from placing_bt.palette import default_palette, format_literal
 from placing_bt.ports import (
@@ -137,7 +137,7 @@ class LoadedTree:
     def node(self, path: str) -> Behaviour:
         """The behaviour at ``path`` (names from the root joined by "/")."""
         for behaviour in self.root.iterate():
-            if _path_of(behaviour) == path:
+            if node_path(behaviour) == path:
                 return behaviour
         raise KeyError(f"no node '{path}'{_did_you_mean(path, self.sources)}")
 
@@ -176,15 +176,6 @@ def _did_you_mean(word: str, candidates: Iterable[str]) -> str:
         close = difflib.get_close_matches(word, options, n=1, cutoff=0.6)
         match = close[0] if close else None
     return f" (did you mean '{match}'?)" if match and match != word else ""
-
-
-def _path_of(node: Behaviour) -> str:
-    names = []
-    current: Behaviour | None = node
-    while current is not None:
-        names.append(current.name)
-        current = current.parent
-    return "/".join(reversed(names))
 
 
 def _join(parent_path: str, name: str) -> str:

@@ -38,6 +38,16 @@ class NodeFailure(Exception):
     """Raised inside a node to end its tick with FAILURE and the given reason."""
 
 
+def node_path(node: py_trees.behaviour.Behaviour) -> str:
+    """Names from the root to ``node`` joined by "/": how errors and logs name a node."""
+    names = []
+    current: py_trees.behaviour.Behaviour | None = node
+    while current is not None:
+        names.append(current.name)
+        current = current.parent
+    return "/".join(reversed(names))
+
+
 def scoped_key(scope: str, key: str) -> str:
     """The absolute blackboard key of ``key`` in the subtree ``scope`` ("/" is the root)."""
     return f"{scope.rstrip('/')}/{key}"
@@ -114,12 +124,7 @@ class PortedBehaviour(py_trees.behaviour.Behaviour):
     # --- paths and failures --------------------------------------------------------------
     @property
     def path(self) -> str:
-        names = []
-        node: py_trees.behaviour.Behaviour | None = self
-        while node is not None:
-            names.append(node.name)
-            node = node.parent
-        return "/".join(reversed(names))
+        return node_path(self)
 
     def fail(self, why: str) -> Status:
         reason = f"{self.path}: {why}"

@@ -32,6 +32,7 @@ from placing_bt.behaviours.base import (
     NodeFailure,
     PortedBehaviour,
     Reference,
+    node_path,
     scoped_key,
 )
 from placing_bt.palette import register
@@ -56,14 +57,6 @@ def _standard(cls: NodeType) -> NodeType:
     return cls
 
 
-def node_path(node: Behaviour) -> str:
-    """Names from the root to ``node`` joined by "/" (as PortedBehaviour.path)."""
-    names = []
-    current: Behaviour | None = node
-    while current is not None:
-        names.append(current.name)
-        current = current.parent
-    return "/".join(reversed(names))
 
 
 def _describe(error: Exception) -> str:
