@@ -9,7 +9,7 @@ reason ("node/path: why") written to ``/failure_reason``: no exception escapes t
 from __future__ import annotations
 
 import traceback
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -53,6 +53,69 @@ def scoped_key(scope: str, key: str) -> str:
     return f"{scope.rstrip('/')}/{key}"
 
 
+class BoundPorts:
+    """The port values of one node: literals, or blackboard keys read and written on demand.
+
+    Unbound inputs take their default (a literal, or a "{key}" of the node's scope); unbound
+    outputs write the same-named key of the node's scope (docs/PORT_CONNECTION_RULES.md).
+    """
+
+    def __init__(self, owner: str, ports: Iterable[Port],
+                 bindings: Mapping[str, Binding] | None, scope: str) -> None:
+        self._ports = {port.name: port for port in ports}
+        self._bindings: dict[str, Binding] = dict(bindings or {})
+        self._client = py_trees.blackboard.Client(name=f"{scope}:{owner}")
+        for port in self._ports.values():
+            if port.name not in self._bindings:
+                self._bindings[port.name] = _default_binding(owner, port, scope)
+            binding = self._bindings[port.name]
+            if isinstance(binding, Reference):
+                access = Access.READ if port.direction is Direction.INPUT else Access.WRITE
+                self._client.register_key(binding.key, access=access)
+
+    def binding(self, name: str) -> Binding:
+        return self._bindings[name]
+
+    def bind_literal(self, name: str, value: Any) -> None:
+        self._bindings[name] = Literal(value)
+
+    def literal(self, name: str) -> Any | None:
+        """The literal value of port ``name``; None when it is bound to a key."""
+        binding = self._bindings[name]
+        return binding.value if isinstance(binding, Literal) else None
+
+    def read_key(self, key: str, *, port_name: str) -> Any:
+        try:
+            return self._client.get(key)
+        except KeyError:
+            raise NodeFailure(f"port '{port_name}' reads {{{blackboard.leaf_name(key)}}} "
+                              "but no node has written it") from None
+
+    def get(self, name: str) -> Any:
+        """The value of input port ``name``: its literal, or the blackboard key it names."""
+        binding = self._bindings[name]
+        if isinstance(binding, Literal):
+            return binding.value
+        return check_value(self._ports[name], self.read_key(binding.key, port_name=name))
+
+    def set(self, name: str, value: Any) -> None:
+        """Write output port ``name`` (checked against the blackboard schema)."""
+        binding = self._bindings[name]
+        if isinstance(binding, Reference):
+            self._client.set(binding.key, blackboard.validate(binding.key, value))
+
+
+def _default_binding(owner: str, port: Port, scope: str) -> Binding:
+    if port.direction is Direction.OUTPUT:
+        return Reference(scoped_key(scope, port.name))
+    default_key = reference_key(port.default) if isinstance(port.default, str) else None
+    if default_key is not None:  # a default like "{R_gripper_placing}"
+        return Reference(scoped_key(scope, default_key))
+    if port.default is None:
+        raise ValueError(f"{owner}: required port '{port.name}' is not set")
+    return Literal(port.default)
+
+
 class PortedBehaviour(py_trees.behaviour.Behaviour):
     """A py_trees behaviour whose inputs and outputs are typed ports bound by the tree file."""
 
@@ -64,14 +127,8 @@ class PortedBehaviour(py_trees.behaviour.Behaviour):
         super().__init__(name=name)
         self.scope = scope
         self.robot: Robot | None = None
-        self._bindings = self._complete_bindings(dict(bindings or {}))
+        self.ports = BoundPorts(f"{type(self).__name__} '{name}'", self.PORTS, bindings, scope)
         self._pending_failure: str | None = None
-        self._client = py_trees.blackboard.Client(name=f"{scope}:{name}")
-        for port in self.PORTS:
-            binding = self._bindings.get(port.name)
-            if isinstance(binding, Reference):
-                access = Access.WRITE if port.direction is not Direction.INPUT else Access.READ
-                self._client.register_key(binding.key, access=access)
 
     @classmethod
     def port(cls, name: str) -> Port:
@@ -80,46 +137,17 @@ class PortedBehaviour(py_trees.behaviour.Behaviour):
                 return port
         raise KeyError(f"{cls.__name__} has no port '{name}'")
 
-    def _complete_bindings(self, bindings: dict[str, Binding]) -> dict[str, Binding]:
-        """Unbound inputs take their default (a literal, or a "{key}" of the node's scope);
-        unbound outputs write the same-named key of the node's scope."""
-        for port in self.PORTS:
-            if port.name in bindings:
-                continue
-            default_key = (reference_key(port.default) if isinstance(port.default, str)
-                           else None)
-            if port.direction is Direction.OUTPUT:
-                bindings[port.name] = Reference(scoped_key(self.scope, port.name))
-            elif default_key is not None:  # a default like "{R_gripper_placing}"
-                bindings[port.name] = Reference(scoped_key(self.scope, default_key))
-            elif port.default is not None:
-                bindings[port.name] = Literal(port.default)
-            else:
-                raise ValueError(f"{type(self).__name__} '{self.name}': required port "
-                                 f"'{port.name}' is not set")
-        return bindings
-
     # --- ports ---------------------------------------------------------------------------
     def get(self, name: str) -> Any:
         """The value of input port ``name``: its literal, or the blackboard key it names."""
-        binding = self._bindings[name]
-        if isinstance(binding, Literal):
-            return binding.value
-        try:
-            value = self._client.get(binding.key)
-        except KeyError:
-            raise NodeFailure(f"port '{name}' reads {{{blackboard.leaf_name(binding.key)}}} "
-                              "but no node has written it") from None
-        return check_value(self.port(name), value)
+        return self.ports.get(name)
 
     def set(self, name: str, value: Any) -> None:
         """Write output port ``name`` (checked against the blackboard schema)."""
-        binding = self._bindings[name]
-        if isinstance(binding, Reference):
-            self._client.set(binding.key, blackboard.validate(binding.key, value))
+        self.ports.set(name, value)
 
     def binding(self, name: str) -> Binding:
-        return self._bindings[name]
+        return self.ports.binding(name)
 
     # --- paths and failures --------------------------------------------------------------
     @property

@@ -28,15 +28,14 @@ from py_trees.common import Status
 from placing_bt import blackboard
 from placing_bt.behaviours.base import (
     Binding,
+    BoundPorts,
     Literal,
     NodeFailure,
     PortedBehaviour,
-    Reference,
     node_path,
-    scoped_key,
 )
 from placing_bt.palette import register
-from placing_bt.ports import Direction, Port, check_value, input_port, output_port
+from placing_bt.ports import Port, input_port, output_port
 
 # Every standard node, by BT.CPP tag. The loader always offers these, whatever palette it gets.
 CONTROL_NODES: dict[str, type] = {}
@@ -61,49 +60,6 @@ def _standard(cls: NodeType) -> NodeType:
 
 def _describe(error: Exception) -> str:
     return f"raised {type(error).__name__}: {error}"
-
-
-class BoundPorts:
-    """The port values of a control node: literals, or blackboard keys read when asked."""
-
-    def __init__(self, owner: str, ports: Iterable[Port],
-                 bindings: Mapping[str, Binding] | None, scope: str) -> None:
-        ports = tuple(ports)
-        self._ports = {port.name: port for port in ports}
-        self._bindings: dict[str, Binding] = dict(bindings or {})
-        self._client = py_trees.blackboard.Client(name=f"{scope}:{owner}")
-        for port in ports:
-            if port.name not in self._bindings:
-                self._bindings[port.name] = self._default(owner, port, scope)
-            binding = self._bindings[port.name]
-            if isinstance(binding, Reference):
-                access = (py_trees.common.Access.READ if port.direction is Direction.INPUT
-                          else py_trees.common.Access.WRITE)
-                self._client.register_key(binding.key, access=access)
-
-    @staticmethod
-    def _default(owner: str, port: Port, scope: str) -> Binding:
-        if port.direction is Direction.OUTPUT:
-            return Reference(scoped_key(scope, port.name))
-        if port.default is None:
-            raise ValueError(f"'{owner}': required port '{port.name}' is not set")
-        return Literal(port.default)
-
-    def literal(self, name: str) -> Any | None:
-        """The literal value of port ``name``; None when it is bound to a key."""
-        binding = self._bindings[name]
-        return binding.value if isinstance(binding, Literal) else None
-
-    def get(self, name: str) -> Any:
-        binding = self._bindings[name]
-        if isinstance(binding, Literal):
-            return binding.value
-        try:
-            value = self._client.get(binding.key)
-        except KeyError:
-            raise NodeFailure(f"port '{name}' reads {{{blackboard.leaf_name(binding.key)}}} "
-                              "but no node has written it") from None
-        return check_value(self._ports[name], value)
 
 
 def _check_at_least(ports: BoundPorts, name: str, minimum: int, meaning: str) -> None:
@@ -131,7 +87,7 @@ class ControlDecorator(py_trees.decorators.Decorator):
         super().__init__(name=name, child=child)
         self.scope = scope
         self.robot: Clock | None = None
-        self.ports = BoundPorts(name, self.PORTS, bindings, scope)
+        self.ports = BoundPorts(f"'{name}'", self.PORTS, bindings, scope)
 
     @property
     def path(self) -> str:
@@ -512,7 +468,7 @@ class Parallel(py_trees.composites.Parallel):
         super().__init__(name=name, policy=py_trees.common.ParallelPolicy.SuccessOnAll(),
                          children=list(children or []))
         self.scope = scope
-        self.ports = BoundPorts(name, self.PORTS, bindings, scope)
+        self.ports = BoundPorts(f"'{name}'", self.PORTS, bindings, scope)
         for port_name in ("success_count", "failure_count"):
             value = self.ports.literal(port_name)
             if value is not None:
@@ -654,7 +610,7 @@ class SetBlackboard(_StandardLeaf):
     def type_value_as(self, port: Port, value: Any) -> None:
         """Store the literal as ``value`` (already converted for the reader's ``port``)."""
         if isinstance(self.binding("value"), Literal):
-            self._bindings["value"] = Literal(value)
+            self.ports.bind_literal("value", value)
         self.value_type = port.type_name
 
     def step(self) -> Status:
@@ -662,13 +618,6 @@ class SetBlackboard(_StandardLeaf):
         if isinstance(binding, Literal):
             value = binding.value
         else:
-            value = self._copied(binding.key)
+            value = self.ports.read_key(binding.key, port_name="value")  # copied untyped
         self.set("output_key", value)
         return Status.SUCCESS
-
-    def _copied(self, key: str) -> Any:
-        try:
-            return self._client.get(key)
-        except KeyError:
-            raise NodeFailure(f"value reads {{{blackboard.leaf_name(key)}}} "
-                              "but no node has written it") from None
