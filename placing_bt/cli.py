@@ -20,10 +20,9 @@ EXIT_SUCCESS, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 
 
 def _palette() -> dict[str, type]:
-    import sim_world.behaviours  # noqa: F401 - registers the sim-only nodes
-    from placing_bt.palette import default_palette
+    from placing_bt.trial import palette
 
-    return default_palette()
+    return palette()
 
 
 def parse_sets(items: Sequence[str]) -> tuple[dict[str, str], dict[str, dict[str, str]]]:
@@ -45,47 +44,23 @@ def parse_sets(items: Sequence[str]) -> tuple[dict[str, str], dict[str, dict[str
 def cmd_run(args: argparse.Namespace) -> int:
     import py_trees
 
-    from placing_bt import blackboard
-    from placing_bt.behaviours.estimate import SetupError
-    from placing_bt.runner import Runner, RunResult
-    from placing_bt.trees import TreeError, load_tree
-    from sim_world.world import SimWorld
+    from placing_bt.trial import BadInput, TrialSpec, run_trial
 
-    palette = _palette()
     try:
         ports, nodes = parse_sets(args.set)
-        if args.seed is not None:
-            ports.setdefault("seed", str(args.seed))
-        blackboard.reset()
-        loaded = load_tree(args.tree, overrides=ports, node_overrides=nodes, palette=palette)
-    except (TreeError, ValueError, OSError) as error:
+    except ValueError as error:
         print(f"placing-bt: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    world = SimWorld(seed=args.seed or 0)
-    runner = Runner(root=loaded.root, robot=world, setup_kwargs={"world": world},
-                    max_sim_time=args.max_sim_time, name=str(args.tree))
-    recorder = None
-    result: RunResult | None = None
     try:
-        try:
-            runner.setup()
-        except SetupError as error:
-            print(f"placing-bt: {error}", file=sys.stderr)
-            return EXIT_BAD_INPUT
-        if args.record:
-            from placing_bt.recording import Recorder
-
-            recorder = Recorder(Path(args.record), world=world, tree_root=loaded.root)
-            runner.observers.append(recorder)
-        result = runner.run()
-        if recorder is not None:
-            result.recording = str(args.record)
-    finally:
-        if recorder is not None:
-            recorder.close(result)
-        world.close()
+        trial = run_trial(TrialSpec(tree=args.tree, ports=ports, nodes=nodes, seed=args.seed,
+                                    record=Path(args.record) if args.record else None,
+                                    max_sim_time=args.max_sim_time))
+    except BadInput as error:
+        print(f"placing-bt: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    result = trial.result
     if not args.quiet:
-        print(py_trees.display.unicode_tree(loaded.root, show_status=True))
+        print(py_trees.display.unicode_tree(trial.tree.root, show_status=True))
         print(_summary(result))
     if args.json:
         result.write(args.json)
