@@ -121,6 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("what", choices=("world", "episode"))
     bench.add_argument("--seconds", type=float, default=10.0, help="simulated seconds")
     bench.set_defaults(func=cmd_bench)
+    # Feature commands register themselves here, one line each: module.add_subcommand(sub)
     return parser
 
 
