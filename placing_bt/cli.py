@@ -4,6 +4,8 @@
                         [--record FILE.rrd] [--json FILE] [--max-sim-time S]
     placing-bt nodes [--groot FILE]
     placing-bt bench world|episode
+    placing-bt collect --objects cylinder,cuboid --samples-per-object 800 --seed S --out DIR
+    placing-bt train --data DIR --modality tactile|tactile-ft|ft --epochs 40 --out FILE.pt
 
 Exit codes of ``run``: 0 the tree succeeded, 1 it failed, 2 bad input (unreadable or invalid
 tree file, unknown port in --set, bad value, missing or corrupt weights).
@@ -15,6 +17,9 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+
+from placing_bt.estimation import train_cli
+from sim_world import collect
 
 EXIT_SUCCESS, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -122,6 +127,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seconds", type=float, default=10.0, help="simulated seconds")
     bench.set_defaults(func=cmd_bench)
     # Feature commands register themselves here, one line each: module.add_subcommand(sub)
+    collect.add_subcommand(sub)
+    train_cli.add_subcommand(sub)
     return parser
 
 

@@ -251,3 +251,4 @@ def evaluate_estimator(estimator: Estimator, dataset: Dataset | str | Path) -> n
             errors[i] = angle_between(est.R_gripper_placing[:, 2],
                                       data["R_gripper_placing"][i][:, 2])
     return errors
+
