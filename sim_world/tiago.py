@@ -92,9 +92,13 @@ def _strip_collisions(text: str) -> str:
 
 
 def _fix_zero_inertias(text: str) -> str:
-    """The wrist F/T links ship all-zero inertias, which Bullet's Featherstone solver dislikes."""
+    """The wrist F/T links ship all-zero inertias and the antennas a non-positive-definite one
+    (Bullet warns on every load); give them small valid diagonal inertias."""
     zero = 'ixx="0.0" ixy="0.0" ixz="0.0" iyy="0.0" iyz="0.0" izz="0.0"'
-    return text.replace(zero, 'ixx="1e-5" ixy="0.0" ixz="0.0" iyy="1e-5" iyz="0.0" izz="1e-5"')
+    text = text.replace(zero, 'ixx="1e-5" ixy="0.0" ixz="0.0" iyy="1e-5" iyz="0.0" izz="1e-5"')
+    antenna = ('ixx="0.00000002371" ixy="0.00000006119" ixz="0.00000001179" '
+               'iyy="0.00000002833" iyz="0.00000000774" izz="0.00000003849"')
+    return text.replace(antenna, 'ixx="1e-9" ixy="0" ixz="0" iyy="1e-9" iyz="0" izz="1e-9"')
 
 
 def _box_link(name: str, mass: float, boxes: list[tuple[tuple[float, float, float],
