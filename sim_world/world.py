@@ -104,6 +104,7 @@ class SimWorld:
         self._handover: _HandoverProcess | None = None
         self._wrench_tare = np.zeros(6)
         self.sensor_hooks: list = []  # callables (world, TactileFrame) -> TactileFrame (faults)
+        self.wrench_hooks: list = []  # callables (world, wrench (6,)) -> wrench (faults)
         self._sample()
 
     # ------------------------------------------------------------------ construction
@@ -281,7 +282,10 @@ class SimWorld:
         for hook in self.sensor_hooks:
             frame = hook(self, frame)
         self._frame = frame
-        self._wrench = self._wrench_from(contacts)
+        wrench = self._wrench_from(contacts)
+        for wrench_hook in self.wrench_hooks:
+            wrench = wrench_hook(self, wrench)
+        self._wrench = wrench
 
     def tactile(self) -> TactileFrame:
         return self._frame
