@@ -129,6 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
     # Feature commands register themselves here, one line each: module.add_subcommand(sub)
     collect.add_subcommand(sub)
     train_cli.add_subcommand(sub)
+    train_cli.add_score_subcommand(sub)
     return parser
 
 

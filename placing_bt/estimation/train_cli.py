@@ -35,3 +35,50 @@ def _cmd_train(args: Any) -> int:
           f"epoch {result.best_epoch}/{args.epochs}, {result.parameter_count} parameters, "
           f"{result.n_train} train / {result.n_test} test samples -> {args.out}")
     return 0
+
+
+def add_score_subcommand(sub: Any) -> None:
+    """``placing-bt score --data DIR``: every estimator on a held-out dataset, per object."""
+    parser = sub.add_parser("score", help="angular error and latency of estimators on a dataset")
+    parser.add_argument("--data", type=Path, required=True, help="held-out dataset (v1)")
+    parser.add_argument("--methods", default="pca,hough,structure-tensor,placenet-tactile,"
+                        "placenet-tactile-ft,placenet-ft")
+    parser.set_defaults(func=_cmd_score)
+
+
+def _cmd_score(args: Any) -> int:
+    import time
+
+    import numpy as np
+
+    from placing_bt.estimation import EstimatorError, make_estimator
+    from placing_bt.estimation.dataset import DatasetError, read_dataset
+    from placing_bt.estimation.train import evaluate_estimator
+
+    try:
+        data = read_dataset(args.data)
+        estimators = {m: make_estimator(m) for m in args.methods.split(",") if m}
+    except (DatasetError, EstimatorError) as error:
+        print(f"placing-bt score: {error}", file=sys.stderr)
+        return 2
+    objects = data.objects
+    print(f"{len(data)} samples of {', '.join(objects)} from {args.data}")
+    print("| method | " + " | ".join(f"{o} mean ± sd (rad)" for o in objects)
+          + " | invalid | p50 latency (ms) |")
+    print("|---" * (len(objects) + 3) + "|")
+    for name, estimator in estimators.items():
+        errors = evaluate_estimator(estimator, data)
+        cells = []
+        for obj in objects:
+            e = errors[data["object"] == obj]
+            e = e[np.isfinite(e)]
+            cells.append(f"{e.mean():.3f} ± {e.std():.3f}" if len(e) else "-")
+        latencies = []
+        for i in range(min(200, len(data))):
+            started = time.perf_counter()
+            estimator.estimate(data["tactile"][i], data["wrench"][i], data["R_world_gripper"][i])
+            latencies.append(time.perf_counter() - started)
+        invalid = int(np.isnan(errors).sum())
+        print(f"| {name} | " + " | ".join(cells)
+              + f" | {invalid} | {1000 * float(np.median(latencies)):.3f} |")
+    return 0

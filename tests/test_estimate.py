@@ -1,0 +1,58 @@
+"""Phase 1 through the real tree: shipped PlaceNet weights, the baselines, bad weights files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from placing_bt.cli import main
+from placing_bt.estimation import default_weights, make_estimator
+
+TREES = Path(__file__).resolve().parents[1] / "trees"
+
+
+def run(tmp_path: Path, *sets: str) -> tuple[int, dict | None]:
+    out = tmp_path / "r.json"
+    args = ["run", str(TREES / "place_cuboid.xml"), "--quiet", "--json", str(out)]
+    for item in sets:
+        args += ["--set", item]
+    code = main(args)
+    return code, json.loads(out.read_text()) if out.exists() else None
+
+
+@pytest.mark.parametrize("method", ["placenet-tactile", "placenet-tactile-ft"])
+def test_shipped_placenet_places_the_cuboid(tmp_path: Path, method: str) -> None:
+    code, result = run(tmp_path, f"method={method}", "in_hand_deg=-35", "arm_pose=3")
+    assert code == 0, result["failure_reason"]
+    assert result["angular_error_rad"] < 0.1
+
+
+def test_structure_tensor_estimate_is_close_on_the_cuboid(tmp_path: Path) -> None:
+    code, result = run(tmp_path, "method=structure-tensor", "in_hand_deg=25")
+    assert code == 0 and result["angular_error_rad"] < 0.1
+
+
+@pytest.mark.parametrize("method", ["placenet-tactile", "placenet-tactile-ft", "placenet-ft"])
+def test_shipped_weights_exist_with_model_cards(method: str) -> None:
+    weights = default_weights(method)
+    assert weights.is_file() and weights.with_suffix(".md").is_file()
+    assert make_estimator(method).name == method
+
+
+def test_corrupt_weights_file_is_bad_input_before_the_run(tmp_path: Path,
+                                                          capsys: pytest.CaptureFixture[str]
+                                                          ) -> None:
+    corrupt = tmp_path / "broken.pt"
+    corrupt.write_bytes(default_weights("placenet-tactile").read_bytes()[:1000])
+    code, result = run(tmp_path, "method=placenet-tactile", f"weights={corrupt}")
+    assert code == 2 and result is None
+    assert str(corrupt) in capsys.readouterr().err
+
+
+def test_weights_of_another_modality_are_refused(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    code, _ = run(tmp_path, "method=placenet-tactile",
+                  f"weights={default_weights('placenet-ft')}")
+    assert code == 2 and "hold a 'ft' network" in capsys.readouterr().err
