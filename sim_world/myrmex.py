@@ -77,7 +77,8 @@ def taxel_points(pad_thickness: float) -> np.ndarray:
 
 
 DistanceFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
-"""(points (N, 3) world, inward normals (N, 3) world) -> distance to the object along it (m)."""
+"""(points (2 * 256, 3) world, each pad's inward normal (2, 3) world) -> distance to the
+object (m, < 0 inside): the signed distance, or for meshes the distance along the normal."""
 
 
 @dataclass
@@ -90,6 +91,8 @@ class MyrmexPads:
 
     def __post_init__(self) -> None:
         self._points = taxel_points(self.pad_thickness)  # (2, 256, 3)
+        # The crosstalk blur as one (256, 256) matrix: a matmul is 4x cheaper than 9 slices.
+        self._blur_matrix = blur_matrix(self.config.blur_edge, self.config.blur_corner)
         self._inward = np.array([[0.0, -1.0, 0.0], [0.0, 1.0, 0.0]])  # towards the object
         self.reset(self.seed)
 
@@ -121,8 +124,7 @@ class MyrmexPads:
         # The foam surface (and the imprint on it) moves with the object by the shear shift, so
         # a taxel reads the undeformed field at its own position minus the shift.
         sample = np.concatenate([p - s for p, s in zip(points, shifts, strict=False)])
-        inward = np.repeat(np.stack(normals), ROWS * COLS, axis=0)
-        gap = distance(sample, inward).reshape(2, ROWS * COLS)
+        gap = distance(sample, np.stack(normals)).reshape(2, ROWS * COLS)
         indentation = np.clip(cfg.engagement - gap, 0.0, None)
         forces = np.zeros((2, ROWS * COLS))
         for index, pad in enumerate(pads):
@@ -139,12 +141,19 @@ class MyrmexPads:
     def read_out(self, force: np.ndarray) -> TactileOutput:
         """Foam blur, bias, noise, dead taxels, saturation and 12-bit quantisation."""
         cfg = self.config
-        value = _blur(force / cfg.saturation_force, cfg.blur_edge, cfg.blur_corner)
+        flat = force.reshape(2, ROWS * COLS) / cfg.saturation_force
+        value = (flat @ self._blur_matrix.T).reshape(2, ROWS, COLS)
         value = value + self._bias + self._rng.normal(0.0, cfg.noise_sd, size=value.shape)
         value[self._dead] = 0.0
         raw = np.rint((1.0 - np.clip(value, 0.0, 1.0)) * RAW_MAX).astype(np.uint16)
         pressure = (1.0 - raw.astype(np.float32) / RAW_MAX).astype(np.float32)
         return TactileOutput(pressure=pressure, raw=raw)
+
+
+def blur_matrix(edge: float, corner: float) -> np.ndarray:
+    """(256, 256) matrix M with ``(M @ image.ravel())`` = ``_blur(image)`` for one pad."""
+    columns = np.eye(ROWS * COLS).reshape(ROWS * COLS, ROWS, COLS)
+    return _blur(columns, edge, corner).reshape(ROWS * COLS, ROWS * COLS).T
 
 
 def _blur(image: np.ndarray, edge: float, corner: float) -> np.ndarray:

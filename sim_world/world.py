@@ -330,6 +330,7 @@ class SimWorld:
     def _ray_distance(self, points: np.ndarray, inward: np.ndarray) -> np.ndarray:
         """Mesh objects: rays from 1 mm behind the pad face to 6 mm in front of it."""
         behind, reach = 0.001, 0.006
+        inward = np.repeat(inward, len(points) // len(inward), axis=0)  # one normal per pad
         starts = points - behind * inward
         ends = points + reach * inward
         hits = self.bullet.rayTestBatch(starts.tolist(), ends.tolist(),
