@@ -18,6 +18,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from placing_bt import evaluation
 from placing_bt.estimation import train_cli
 from sim_world import collect
 
@@ -128,6 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.set_defaults(func=cmd_bench)
     # Feature commands register themselves here, one line each: module.add_subcommand(sub)
     collect.add_subcommand(sub)
+    evaluation.add_subcommand(sub)
     train_cli.add_subcommand(sub)
     train_cli.add_score_subcommand(sub)
     return parser
