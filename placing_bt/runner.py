@@ -75,8 +75,6 @@ class Runner:
         self.name = name
         self.ticks = 0
         self._phase_time: dict[str, float] = {}
-        self._phases = _PhaseVisitor()
-        self.tree.visitors.append(self._phases)
 
     def setup(self) -> None:
         """Set every node up (builds estimators, loads weights): raises on bad input."""
@@ -91,10 +89,9 @@ class Runner:
         try:
             while True:
                 tick_started = time.perf_counter()
-                self.tree.tick()
+                self._tick()
                 tick_time += time.perf_counter() - tick_started
                 self.ticks += 1
-                self._account_phases()
                 for observer in self.observers:
                     observer(self.tree, self.robot, self.ticks)
                 root_status = self.tree.root.status
@@ -118,10 +115,20 @@ class Runner:
         """Halt every running node: each stops what it commanded (torso, arm)."""
         self.tree.root.stop(Status.INVALID)
 
-    def _account_phases(self) -> None:
-        for phase in self._phases.ticked:
+    def _tick(self) -> None:
+        """One tick of the root, noting the phases of the nodes it ticked.
+
+        ``BehaviourTree.tick`` would also walk the whole tree for visitors after every tick;
+        the runner has none, so it ticks the root itself (a fifth of the executive's cost).
+        """
+        phases = set()
+        for node in self.tree.root.tick():
+            phase = getattr(node, "PHASE", None)
+            if phase:
+                phases.add(phase)
+        self.tree.count += 1
+        for phase in phases:
             self._phase_time[phase] = self._phase_time.get(phase, 0.0) + TICK_PERIOD
-        self._phases.ticked.clear()
 
     def _result(self, status: str, wall: float, tick_wall: float, sim: float) -> RunResult:
         values = _blackboard_values()
@@ -136,19 +143,6 @@ class Runner:
             tick_wall_time_s=round(tick_wall, 4), ticks=self.ticks, tree=self.name,
             failures=list(values.get("/failures") or []),
             blackboard={k: v for k, v in values.items() if _is_small(v)})
-
-
-class _PhaseVisitor(py_trees.visitors.VisitorBase):
-    """Collects the phases (``PHASE`` class attribute) of the nodes ticked in one tick."""
-
-    def __init__(self) -> None:
-        super().__init__(full=False)
-        self.ticked: set[str] = set()
-
-    def run(self, behaviour: py_trees.behaviour.Behaviour) -> None:
-        phase = getattr(behaviour, "PHASE", None)
-        if phase:
-            self.ticked.add(phase)
 
 
 def _blackboard_values() -> dict[str, Any]:

@@ -112,6 +112,8 @@ class MyrmexPads:
                        distance: DistanceFn) -> np.ndarray:
         """Noise-free taxel forces (2, 16, 16) in N before the foam's blur."""
         cfg = self.config
+        if all(pad.normal_force <= 0.0 for pad in pads):
+            return np.zeros((2, ROWS, COLS))  # nothing touches the pads: skip the geometry
         points, normals, shifts = [], [], []
         for index, pad in enumerate(pads):
             points.append(pad.position + self._points[index] @ pad.rotation.T)
