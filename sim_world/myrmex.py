@@ -18,6 +18,7 @@ forces from the simulator. Per pad and frame (docs/CONVENTIONS.md fixes the imag
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -119,7 +120,7 @@ class MyrmexPads:
             points.append(pad.position + self._points[index] @ pad.rotation.T)
             normals.append(pad.rotation @ self._inward[index])
             shift = pad.tangential_force / cfg.shear_stiffness
-            norm = float(np.linalg.norm(shift))
+            norm = math.sqrt(float(shift @ shift))
             if norm > cfg.max_shear_shift:
                 shift = shift * (cfg.max_shear_shift / norm)
             shifts.append(shift)
@@ -135,7 +136,8 @@ class MyrmexPads:
                 continue
             # Shear is felt locally: a twisting load whose friction forces cancel in the net
             # force still strains the foam, so the crosstalk uses the summed magnitudes.
-            shear = max(pad.shear_load, float(np.linalg.norm(pad.tangential_force)))
+            net = pad.tangential_force
+            shear = max(pad.shear_load, math.sqrt(float(net @ net)))
             reported = pad.normal_force + cfg.shear_crosstalk * shear
             forces[index] = cfg.gain[index] * reported * indentation[index] / total
         return forces.reshape(2, ROWS, COLS)

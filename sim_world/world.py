@@ -11,6 +11,7 @@ iterations). Ground truth ("mocap"): ``object_pose``, ``true_R_gripper_placing``
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -359,7 +360,7 @@ class SimWorld:
             forces = (rows[:, :1] * rows[:, 1:4] + rows[:, 4:5] * rows[:, 5:8]
                       + rows[:, 8:9] * rows[:, 9:12])
             force = forces.sum(axis=0)
-            torque = np.cross(rows[:, 12:15] - gripper.position, forces).sum(axis=0)
+            torque = _cross_rows(rows[:, 12:15] - gripper.position, forces).sum(axis=0)
         wrench = np.concatenate([gripper.rotation.T @ force, gripper.rotation.T @ torque])
         if self.config.wrench_noise_sd > 0:
             sd = self.config.wrench_noise_sd
@@ -527,8 +528,15 @@ def _pad_forces(contacts: list[tuple], link: int,
         normal += point[9]
         friction = point[10] * np.asarray(point[11]) + point[12] * np.asarray(point[13])
         tangential += friction
-        shear += float(np.linalg.norm(friction))
+        shear += math.sqrt(float(friction @ friction))  # np.linalg.norm costs 4x more here
     return normal, tangential, shear
+
+
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (N, 3) arrays; np.cross is slow for a handful of rows."""
+    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+                     a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
 
 
 def _quaternion(rotation: np.ndarray) -> list[float]:
