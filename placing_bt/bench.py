@@ -49,11 +49,41 @@ def bench_world(seconds: float) -> None:
     ray_ms = _median_ms(lambda: world.bullet.rayTestBatch(starts, ends), 300)
     rtf = _placing_motion_rtf(world, seconds)
     world.close()
+    mesh_ms, mesh_ray_ms = _mesh_frame_cost()
     print(f"physics only:            {bare:8.0f} steps/s  (real-time factor {bare / 200:.1f})")
     print(f"with pads at 100 Hz:     {sampled:8.0f} steps/s  ({sampled / bare:.2f} x physics)")
     print(f"tactile frame pair:      {frame_ms:8.3f} ms   ({frame_ms / ray_ms:.2f} x a bare "
           f"rayTestBatch of the same 512 rays, {ray_ms:.3f} ms)")
+    print(f"mesh object frame pair:  {mesh_ms:8.3f} ms   ({mesh_ms / mesh_ray_ms:.2f} x a bare "
+          f"rayTestBatch of the same rays against it, {mesh_ray_ms:.3f} ms)")
     print(f"placing-like motion RTF: {rtf:8.1f}      ({seconds:.0f} s simulated, tactile on)")
+
+
+def _mesh_frame_cost() -> tuple[float, float]:
+    """A mesh box held like the cuboid: its frame pair (rays) against the bare rays."""
+    from sim_world.objects import load_catalogue, write_box_mesh
+    from sim_world.world import OBJECT_GROUP, HandoverSpec, SimWorld
+
+    with tempfile.TemporaryDirectory() as folder:
+        write_box_mesh(Path(folder) / "box.obj", (0.05, 0.05, 0.15))
+        entry = Path(folder) / "mesh.toml"
+        entry.write_text('[[object]]\nname = "mesh_box"\nshape = "mesh"\nmesh = "box.obj"\n'
+                         "size = [0.05, 0.05, 0.15]\nmass = 0.25\nfriction = 1.0\n")
+        world = SimWorld(seed=0, catalogue=load_catalogue([entry]))
+        world.handover(HandoverSpec(object="mesh_box", in_hand_deg=20.0, arm_pose=0))
+        frame_ms = _median_ms(lambda: world.pads.frame(world._pad_states(), world._distance),
+                              300)
+        pads = world._pad_states()
+        normals = np.array([pad.rotation @ world.pads._inward[i] for i, pad in enumerate(pads)])
+        points = np.concatenate([pad.position + world.pads._points[i] @ pad.rotation.T
+                                 for i, pad in enumerate(pads)])
+        inward = np.repeat(normals, 256, axis=0)
+        starts = (points - 0.001 * inward).tolist()
+        ends = (points + 0.006 * inward).tolist()
+        ray_ms = _median_ms(lambda: world.bullet.rayTestBatch(
+            starts, ends, collisionFilterMask=OBJECT_GROUP), 300)
+        world.close()
+    return frame_ms, ray_ms
 
 
 def _median_ms(call, repeats: int) -> float:

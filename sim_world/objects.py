@@ -208,3 +208,15 @@ def _parse_entry(path: Path, index: int, data: object) -> ObjectSpec:
         mesh=mesh, mesh_scale=scale, source=str(data.get("source", "")),
         origin=f"{path}#{index}",
     )
+
+
+def write_box_mesh(path: Path | str, size: tuple[float, float, float]) -> Path:
+    """Write a closed box mesh (OBJ, centred on the origin): a mesh object to compare against
+    the analytic box, or to start a catalogue entry of your own from."""
+    hx, hy, hz = (s / 2 for s in size)
+    vertices = [(x, y, z) for x in (-hx, hx) for y in (-hy, hy) for z in (-hz, hz)]
+    faces = [(1, 3, 4), (1, 4, 2), (5, 6, 8), (5, 8, 7), (1, 2, 6), (1, 6, 5), (3, 7, 8),
+             (3, 8, 4), (1, 5, 7), (1, 7, 3), (2, 4, 8), (2, 8, 6)]
+    lines = [f"v {x} {y} {z}" for x, y, z in vertices] + [f"f {a} {b} {c}" for a, b, c in faces]
+    Path(path).write_text("\n".join(lines) + "\n")
+    return Path(path)

@@ -7,7 +7,7 @@ import pytest
 from conftest import principal_angle, wrap_half_turn
 
 from placing_bt.behaviours.descend import descent_offset
-from sim_world.objects import ObjectSpec, load_catalogue
+from sim_world.objects import ObjectSpec, load_catalogue, write_box_mesh
 from sim_world.world import HandoverSpec, SimWorld, WorldConfig
 
 NOISE_SD = 0.01
@@ -123,3 +123,21 @@ def test_table_contact_changes_the_images_well_over_the_noise(world: SimWorld, n
     print(f"{name}: table contact changes a pad's mean by {change:.4f} "
           f"({change / (NOISE_SD / 16):.0f} noise sd of the mean)")
     assert change > 0.01
+
+
+def test_mesh_object_cast_rays_give_the_analytic_image(tmp_path) -> None:
+    """A mesh box (rays per taxel) presses the same image as the analytic box (signed distance)."""
+    write_box_mesh(tmp_path / "box.obj", (0.05, 0.05, 0.15))
+    (tmp_path / "mesh.toml").write_text(
+        '[[object]]\nname = "mesh_cuboid"\nshape = "mesh"\nmesh = "box.obj"\n'
+        "size = [0.05, 0.05, 0.15]\nmass = 0.25\nfriction = 1.0\n")
+    catalogue = load_catalogue([tmp_path / "mesh.toml"])
+    images = {}
+    for name in ("cuboid", "mesh_cuboid"):
+        world = SimWorld(seed=5, catalogue=catalogue)
+        world.handover(HandoverSpec(object=name, in_hand_deg=20.0, arm_pose=0, seed=5))
+        images[name] = merged(mean_frames(world))
+        world.close()
+    analytic, meshed = images["cuboid"], images["mesh_cuboid"]
+    assert meshed.sum() == pytest.approx(analytic.sum(), rel=0.1)
+    assert np.abs(meshed - analytic).mean() < 0.2 * analytic.mean()
