@@ -6,7 +6,9 @@ are sampled at exactly 100 Hz of sim time. ``start_handover`` / ``handover`` put
 the hand (settings that held in facts/prototype.md: force-limited position control of both
 fingers coupled by a gear constraint, combined friction ~1, friction anchors, 100 solver
 iterations). Ground truth ("mocap"): ``object_pose``, ``true_R_gripper_placing``,
-``object_table_contact``.
+``object_table_contact``. Household tasks: ``keep_object`` leaves the placed object simulated
+on the table (the next handover brings a new one), ``put_on_table`` stands scenery there,
+``kept_object_states`` and ``objects_near`` are their ground truth.
 """
 
 from __future__ import annotations
@@ -68,6 +70,24 @@ class HandoverSpec:
     seed: int = 0
 
 
+@dataclass(frozen=True)
+class KeptObject:
+    """An object left in the world after its task (``SimWorld.keep_object``, ``put_on_table``)."""
+
+    body: int
+    spec: ObjectSpec
+
+
+@dataclass(frozen=True)
+class KeptState:
+    """Ground truth of a kept object: its frame's position, placing-normal tilt, table contact."""
+
+    name: str
+    position: np.ndarray
+    tilt_rad: float
+    on_table: bool
+
+
 class HandoverError(RuntimeError):
     """The handover could not be done (unknown object or pose, an angle out of range, a drop)."""
 
@@ -101,6 +121,8 @@ class SimWorld:
                                seed=seed)
         self.object_id: int | None = None
         self.object_spec: ObjectSpec | None = None
+        # Objects left on the table (keep_object, put_on_table): simulated, never handed over.
+        self.kept_objects: list[KeptObject] = []
         self.handover_spec: HandoverSpec | None = None
         self._handover: _HandoverProcess | None = None
         self._wrench_tare = np.zeros(6)
@@ -395,6 +417,12 @@ class SimWorld:
                      rotation: np.ndarray) -> int:
         """Create the object with its frame at ``position``/``rotation`` (world)."""
         self.remove_object()
+        body = self._create_body(spec, position, rotation)
+        self.object_id, self.object_spec = body, spec
+        return body
+
+    def _create_body(self, spec: ObjectSpec, position: np.ndarray,
+                     rotation: np.ndarray) -> int:
         b = self.bullet
         com = np.asarray(spec.com_offset)
         # Bullet puts a body's base frame at its centre of mass: shift the shapes by -com.
@@ -406,7 +434,6 @@ class SimWorld:
         b.changeDynamics(body, -1, lateralFriction=spec.friction, frictionAnchor=1,
                          rollingFriction=0.0, spinningFriction=0.001)
         b.setCollisionFilterGroupMask(body, -1, OBJECT_GROUP | DEFAULT_GROUP, ALL_GROUPS)
-        self.object_id, self.object_spec = body, spec
         return body
 
     def _object_shapes(self, spec: ObjectSpec, frame: list[float]) -> tuple[int, int]:
@@ -474,9 +501,12 @@ class SimWorld:
         """The object frame (not its centre of mass) in the world."""
         if self.object_id is None or self.object_spec is None:
             raise RuntimeError("no object in the world")
-        position, orientation = self.bullet.getBasePositionAndOrientation(self.object_id)
+        return self._body_pose(self.object_id, self.object_spec)
+
+    def _body_pose(self, body: int, spec: ObjectSpec) -> Pose:
+        position, orientation = self.bullet.getBasePositionAndOrientation(body)
         rotation = np.array(self.bullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
-        origin = np.asarray(position) - rotation @ np.asarray(self.object_spec.com_offset)
+        origin = np.asarray(position) - rotation @ np.asarray(spec.com_offset)
         return Pose(origin, rotation)
 
     def object_in_gripper(self) -> Pose:
@@ -497,15 +527,70 @@ class SimWorld:
 
     def object_table_contact(self) -> bool:
         """True contact: a point at distance <= 0 or carrying force (not just in the margin)."""
-        if self.object_id is None or self.table_id is None:
+        if self.object_id is None:
             return False
-        points = self.bullet.getContactPoints(self.object_id, self.table_id)
+        return self._table_contact(self.object_id)
+
+    def _table_contact(self, body: int) -> bool:
+        if self.table_id is None:
+            return False
+        points = self.bullet.getContactPoints(body, self.table_id)
         return any(p[8] <= 0.0 or p[9] > 0.0 for p in points)
 
     def object_gripper_contact(self) -> bool:
         if self.object_id is None:
             return False
         return len(self.bullet.getContactPoints(self.robot_id, self.object_id)) > 0
+
+    # ------------------------------------------------------------------ objects left on the table
+    def keep_object(self) -> None:
+        """Leave the current object where it is: it stays simulated (on the table, for a
+        household task) and the next handover brings a new object instead of removing it."""
+        if self.object_id is not None and self.object_spec is not None:
+            self.kept_objects.append(KeptObject(self.object_id, self.object_spec))
+        self.object_id, self.object_spec = None, None
+
+    def put_on_table(self, name: str, xy: tuple[float, float], yaw_deg: float = 0.0) -> None:
+        """Stand a catalogue object upright on the table at ``xy`` (scenery: a kept object)."""
+        try:
+            spec = self.catalogue.get_object(name)
+        except KeyError as error:
+            raise HandoverError(str(error.args[0])) from None
+        yaw = np.radians(yaw_deg)
+        R_world_placing = np.array([[np.cos(yaw), -np.sin(yaw), 0.0],
+                                    [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+        rotation = R_world_placing @ spec.R_object_placing.T
+        # Lowest point of the bounding box along world z, so that it rests on the table top.
+        depth = float(np.abs(rotation[2]) @ (np.asarray(spec.size) / 2))
+        position = np.array([xy[0], xy[1], self.config.table.height + depth + 1e-4])
+        self.kept_objects.append(KeptObject(self._create_body(spec, position, rotation), spec))
+
+    def kept_object_states(self) -> list[KeptState]:
+        """Ground truth of every kept object: where it is, its tilt, whether on the table."""
+        states = []
+        for kept in self.kept_objects:
+            pose = self._body_pose(kept.body, kept.spec)
+            normal = (pose.rotation @ kept.spec.R_object_placing)[:, 2]
+            states.append(KeptState(name=kept.spec.name, position=pose.position,
+                                    tilt_rad=float(np.arccos(np.clip(normal[2], -1.0, 1.0))),
+                                    on_table=self._table_contact(kept.body)))
+        return states
+
+    def objects_near(self, xy: tuple[float, float], radius: float) -> list[tuple[str, float]]:
+        """Objects not in the gripper whose footprint (bounding box) comes within ``radius``
+        of ``xy`` on the table: (name, horizontal distance, m), nearest first."""
+        bodies = [(kept.body, kept.spec.name) for kept in self.kept_objects]
+        if self.object_id is not None and self.object_spec is not None \
+                and not self.object_gripper_contact():
+            bodies.append((self.object_id, self.object_spec.name))
+        near = []
+        for body, name in bodies:
+            low, high = (np.asarray(corner)[:2] for corner in self.bullet.getAABB(body))
+            gap = np.maximum(np.maximum(low - np.asarray(xy), np.asarray(xy) - high), 0.0)
+            distance = float(np.hypot(*gap))
+            if distance <= radius:
+                near.append((name, distance))
+        return sorted(near, key=lambda item: item[1])
 
     def close(self) -> None:
         try:
