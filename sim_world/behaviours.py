@@ -1,4 +1,5 @@
-"""Sim-only tree nodes: the handover that starts a trial and the ground-truth placement check.
+"""Sim-only tree nodes: the handover that starts a trial, the ground-truth placement check and,
+for household tasks, the spot check (SpotIsFree), per-object records and the table check.
 
 They need the simulated world itself (``setup(world=...)``), not just the Robot protocol, and
 register into the same palette as the executive's behaviours.
@@ -114,3 +115,147 @@ class CheckPlacement(_SimNode):
             return self.fail("object is not on the table (dropped beside it?)")
         return self.fail(f"object toppled: tilt {np.degrees(tilt):.1f} deg > "
                          f"{self.get('max_tilt_deg'):.0f} deg")
+
+
+# --- household tasks: several objects on one table ---------------------------------------------
+def _xy(value: list[float], port: str) -> tuple[float, float]:
+    target = np.asarray(value, dtype=float)
+    if target.shape != (2,) or not np.all(np.isfinite(target)):
+        raise NodeFailure(f"{port} must be a table location x;y (2 finite values), got "
+                          f"{target.tolist()}")
+    return float(target[0]), float(target[1])
+
+
+@register
+class SpotIsFree(_SimNode):
+    """Whether a table location is free, from ground truth: nothing stands within ``radius``.
+
+    - SUCCESS at once when no object outside the gripper (objects left on the table, or a
+      released one) has its footprint (bounding box) within ``radius`` of ``target``.
+    - FAILURE naming the nearest such object and its distance; FAILURE for a bad target.
+    """
+
+    PHASE = "check"
+    CATEGORY = "Condition"
+    PORTS = (
+        input_port("target", list[float], description="table location x;y in the world, m"),
+        input_port("radius", float, 0.07, "free radius around it, m"),
+    )
+
+    def step(self) -> Status:
+        x, y = _xy(self.get("target"), "target")
+        near = self.require_world().objects_near((x, y), self.get("radius"))
+        if not near:
+            self.feedback_message = f"({x:.2f}, {y:.2f}) is free"
+            return Status.SUCCESS
+        name, distance = near[0]
+        return self.fail(f"spot ({x:.2f}, {y:.2f}) is occupied: '{name}' is "
+                         f"{distance * 100:.1f} cm from it (free radius "
+                         f"{self.get('radius') * 100:.0f} cm)")
+
+
+@register
+class RecordPlacement(_SimNode):
+    """Record one object's placement from ground truth, and leave a placed object there.
+
+    - SUCCESS at once when the current object rests on the table, out of the gripper, its
+      placing normal within ``max_tilt_deg`` of world up and its frame within ``tolerance``
+      of ``target``: the object is kept (``SimWorld.keep_object``), so the next handover brings
+      a new object and this one stays simulated where it is.
+    - FAILURE otherwise, with the reason (no object, still held, off the table, toppled, beside
+      the spot). The object is not kept: the next handover removes it, as a person would take
+      it back.
+    - Writes ``placed``, ``outcome`` (placed | held | off_table | toppled | off_spot |
+      no_object) and, when there is an object, ``xy_error_m`` and ``tilt_rad``.
+
+    It judges at once: put it after ``CheckPlacement``, which lets the object settle.
+    """
+
+    PHASE = "check"
+    PORTS = (
+        input_port("target", list[float], description="the spot x;y the object belongs at, m"),
+        input_port("tolerance", float, 0.04, "largest distance from the spot counted at it, m"),
+        input_port("max_tilt_deg", float, 10.0, "largest tilt counted as upright, deg"),
+        output_port("placed", bool, "the object stands upright at its spot"),
+        output_port("outcome", str, "placed, held, off_table, toppled, off_spot, no_object"),
+        output_port("xy_error_m", float, "object frame to the spot, horizontally, m"),
+        output_port("tilt_rad", float, "placing normal vs world up"),
+    )
+
+    def step(self) -> Status:
+        world = self.require_world()
+        x, y = _xy(self.get("target"), "target")
+        if world.object_id is None or world.object_spec is None:
+            return self._record(False, "no_object", "no object to record")
+        name = world.object_spec.name
+        pose = world.object_pose()
+        error = float(np.hypot(pose.position[0] - x, pose.position[1] - y))
+        normal = world.true_placing_normal_world()
+        tilt = float(np.arccos(np.clip(normal[2], -1.0, 1.0)))
+        self.set("xy_error_m", error)
+        self.set("tilt_rad", tilt)
+        where = f"'{name}' at ({x:.2f}, {y:.2f})"
+        if world.object_gripper_contact():
+            return self._record(False, "held", f"{where}: still in the gripper")
+        if not world.object_table_contact():
+            return self._record(False, "off_table", f"{where}: not on the table")
+        if tilt > np.radians(self.get("max_tilt_deg")):
+            return self._record(False, "toppled", f"{where}: toppled, tilt "
+                                f"{np.degrees(tilt):.1f} deg")
+        if error > self.get("tolerance"):
+            return self._record(False, "off_spot", f"{where}: stands {error * 100:.1f} cm "
+                                f"from the spot (tolerance {self.get('tolerance') * 100:.0f} cm)")
+        world.keep_object()
+        return self._record(True, "placed", f"{where}: placed, {error * 1000:.0f} mm from the "
+                            f"spot, tilt {np.degrees(tilt):.1f} deg")
+
+    def _record(self, placed: bool, outcome: str, why: str) -> Status:
+        self.set("placed", placed)
+        self.set("outcome", outcome)
+        if placed:
+            self.feedback_message = why
+            return Status.SUCCESS
+        return self.fail(why)
+
+
+@register
+class CheckTableObjects(_SimNode):
+    """Judge the table at the end of a household task, from ground truth.
+
+    - RUNNING for ``settle`` s.
+    - SUCCESS when every object left on the table (``RecordPlacement``, scenery) still rests on
+      it upright (placing normal within ``max_tilt_deg``) and there are ``count`` of them
+      (-1: any number): a later placement did not knock an earlier one over.
+    - FAILURE naming the objects that toppled or left the table, or the count.
+    - Writes ``objects_upright`` (upright on the table) either way.
+    """
+
+    PHASE = "check"
+    PORTS = (
+        input_port("count", int, -1, "objects expected on the table (-1 = any number)"),
+        input_port("max_tilt_deg", float, 10.0, "largest tilt counted as upright, deg"),
+        input_port("settle", float, 0.0, "settling time before judging, s"),
+        output_port("objects_upright", int, "objects standing upright on the table"),
+    )
+
+    def start(self) -> None:
+        self._t0 = self.require_world().time()
+
+    def step(self) -> Status:
+        world = self.require_world()
+        if world.time() - self._t0 < self.get("settle"):
+            return Status.RUNNING
+        limit = np.radians(self.get("max_tilt_deg"))
+        states = world.kept_object_states()
+        wrong = [f"'{s.name}' " + ("left the table" if not s.on_table else
+                                   f"toppled ({np.degrees(s.tilt_rad):.0f} deg)")
+                 for s in states if not s.on_table or s.tilt_rad > limit]
+        self.set("objects_upright", len(states) - len(wrong))
+        if wrong:
+            return self.fail(f"{len(wrong)} of {len(states)} objects on the table are not "
+                             f"upright: {', '.join(wrong)}")
+        count = self.get("count")
+        if count != -1 and len(states) != count:
+            return self.fail(f"{len(states)} objects stand on the table, expected {count}")
+        self.feedback_message = f"{len(states)} objects upright on the table"
+        return Status.SUCCESS
