@@ -39,7 +39,7 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Iterable, Iterator, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -419,7 +419,8 @@ def check_manifest(path: Path, *, seed: int, weights: Mapping[str, Mapping[str, 
             raise CampaignError(
                 f"{entry['path']} changed since {path.parent}'s {method} trials ran; delete "
                 f"their rows from results.csv or start a new --out")
-    return {**manifest, "weights": {**old.get("weights", {}), **manifest["weights"]}}
+    return {**manifest, "weights": {**old.get("weights", {}), **manifest["weights"]},
+            "invocations": old.get("invocations", [])}
 
 
 # --------------------------------------------------------------------------- the campaign
@@ -433,7 +434,6 @@ class Outcome:
     complete: bool
     interrupted: bool
     wall_s: float
-    trial_walls: list[float] = field(default_factory=list)
 
 
 def default_workers() -> int:
@@ -452,10 +452,11 @@ def run_campaign(config: CampaignConfig, *, out: Path, workers: int | None = Non
     weights = preflight(config, cells)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "results.csv"
-    manifest = check_manifest(out / "campaign.json", seed=config.seed, weights=weights)
+    manifest_path = out / "campaign.json"
+    manifest = check_manifest(manifest_path, seed=config.seed, weights=weights)
     rows = order_rows(read_rows(csv_path), plan)
     write_rows(csv_path, rows)  # canonical, and any torn last line gone before appending
-    (out / "campaign.json").write_text(json.dumps(manifest, indent=2) + "\n")
+    manifest_path.write_text(json.dumps(manifest, indent=2) + "\n")
     done = {tuple(r[c] for c in KEY_COLUMNS) for r in rows}
     todo = [key for key in plan if key.row_key not in done]
     if limit is not None:
@@ -468,7 +469,6 @@ def run_campaign(config: CampaignConfig, *, out: Path, workers: int | None = Non
                             total=len(plan)):
             rows.append(row)
             outcome.ran += 1
-            outcome.trial_walls.append(float(row["wall_time_s"]))
     except KeyboardInterrupt:
         outcome.interrupted = True
     finally:
@@ -477,9 +477,16 @@ def run_campaign(config: CampaignConfig, *, out: Path, workers: int | None = Non
     outcome.done = len(rows)
     outcome.complete = len(rows) == len(plan)
     outcome.wall_s = time.perf_counter() - started
+    if outcome.ran:
+        # The campaign's time is the sum over the invocations that ran its trials.
+        manifest.setdefault("invocations", []).append(
+            {"trials": outcome.ran, "wall_s": round(outcome.wall_s, 1),
+             "workers": workers or default_workers(), "interrupted": outcome.interrupted,
+             "git": _git_revision()})
+        manifest_path.write_text(json.dumps(manifest, indent=2) + "\n")
     if outcome.complete:
         write_reports(out=out, config=config, cells=cells, rows=rows, weights=weights,
-                      outcome=outcome, workers=workers or default_workers())
+                      invocations=manifest.get("invocations", []))
     return outcome
 
 
@@ -626,7 +633,8 @@ def render_table(number: int, table: Mapping[str, Any], *, trials_per_object: in
              f"[Wilson 95% interval, %]. Ang.Err.: angle between the estimated and the true "
              f"placing normal, rad, mean ± sample std over the trials with a valid estimate "
              f"(n shown when fewer). Average: pooled success; mean of the per-object means ± "
-             f"mean of the per-object stds, as in the paper.", "",
+             f"mean of the per-object stds, as in the paper (objects without any valid "
+             f"estimate left out).", "",
              _md_row(header), _md_row(["---"] * len(header))]
     for method in methods:
         cells = [table["cells"][method][o] for o in [*objects, "average"]]
@@ -636,19 +644,29 @@ def render_table(number: int, table: Mapping[str, Any], *, trials_per_object: in
     return "\n".join(lines) + "\n"
 
 
-def render_paper_table(number: int, table: Mapping[str, Any]) -> str:
-    """The paper's numbers for the same rows and columns (— where the paper has none)."""
+def render_comparison_table(number: int, table: Mapping[str, Any]) -> str:
+    """The same rows and columns, each cell "simulated / paper" (— where the paper has none)."""
     objects, methods = table["objects"], table["methods"]
     header = ["Method", "Metric", *(OBJECT_LABELS.get(o, o) for o in objects), "Average"]
-    lines = [f"## Table {number} in the paper (real TIAGo, 20 trials per cell)", "",
+    lines = [f"## Table {number}: simulated / the paper (real TIAGo, 20 trials per cell)", "",
              _md_row(header), _md_row(["---"] * len(header))]
     for method in methods:
         paper = PAPER.get(number, {}).get(method, {})
-        cells = [paper.get(o, ("—", None)) for o in [*objects, "average"]]
+        columns = [*objects, "average"]
+        ours = [table["cells"][method][o] for o in columns]
+        theirs = [paper.get(o, ("—", None)) for o in columns]
         label = METHOD_LABELS.get(method, method)
-        lines.append(_md_row([label, "% Suc.", *(c[0] for c in cells)]))
-        lines.append(_md_row(["", "Ang.Err.", *(c[1] or "—" for c in cells)]))
+        lines.append(_md_row([label, "% Suc.", *(
+            f"{_percent(s['success_rate']) if s['n'] else '—'} / {p[0]}"
+            for s, p in zip(ours, theirs, strict=True))]))
+        lines.append(_md_row(["", "Ang.Err.", *(
+            f"{_plain_error(s)} / {p[1] or '—'}" for s, p in zip(ours, theirs, strict=True))]))
     return "\n".join(lines) + "\n"
+
+
+def _plain_error(stats: Mapping[str, Any]) -> str:
+    error = stats["angular_error"]
+    return f"{error['mean']:.2f} ± {error['std']:.2f}" if error["n"] else "—"
 
 
 def _md_row(cells: Sequence[str]) -> str:
@@ -657,14 +675,14 @@ def _md_row(cells: Sequence[str]) -> str:
 
 # --------------------------------------------------------------------------- reports
 def write_reports(*, out: Path, config: CampaignConfig, cells: Sequence[Cell],
-                  rows: Sequence[Row], weights: Mapping[str, Any], outcome: Outcome,
-                  workers: int) -> None:
+                  rows: Sequence[Row], weights: Mapping[str, Any],
+                  invocations: Sequence[Mapping[str, Any]]) -> None:
     """summary.json, tableN.md and the plots, from the complete results."""
     tables = summarize(cells, rows)
     per_object = config.arm_poses * len(config.in_hand_deg) * config.trials_per_cell
     for number, table in tables.items():
         text = render_table(int(number), table, trials_per_object=per_object)
-        text += "\n" + render_paper_table(int(number), table)
+        text += "\n" + render_comparison_table(int(number), table)
         (out / f"table{number}.md").write_text(text)
     summary = {
         "protocol": {**asdict(config), "tree": str(TREE.relative_to(REPO)),
@@ -674,11 +692,10 @@ def write_reports(*, out: Path, config: CampaignConfig, cells: Sequence[Cell],
         "weights": dict(weights),
         "tables": tables,
         # Everything that may differ between two runs with the same seed lives here.
-        "timing": {"invocation_wall_s": round(outcome.wall_s, 1), "workers": workers,
-                   "trials_run_by_this_invocation": outcome.ran,
-                   "trial_wall_mean_s": _rounded_mean(outcome.trial_walls),
-                   "trial_wall_mean_s_all_rows": _rounded_mean(
-                       [float(r["wall_time_s"]) for r in rows]),
+        "timing": {"campaign_wall_s": round(sum(i["wall_s"] for i in invocations), 1),
+                   "invocations": list(invocations),
+                   "trial_wall_mean_s": _rounded_mean([float(r["wall_time_s"]) for r in rows]),
+                   "trial_wall_sum_s": round(sum(float(r["wall_time_s"]) for r in rows), 1),
                    "git": _git_revision()},
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")

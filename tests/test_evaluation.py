@@ -97,6 +97,7 @@ def test_smoke_campaign_writes_every_file_with_its_columns(smoke: Path) -> None:
     assert set(cells) == {"oracle", "pca"} and set(cells["pca"]) == {"cylinder", "average"}
     assert cells["pca"]["cylinder"]["n"] == 2
     assert set(summary["tables"]["2"]["cells"]["oracle"]) == {"pringles", "average"}
+    assert [i["trials"] for i in summary["timing"]["invocations"]] == [8]
 
 
 def test_tables_have_the_papers_rows_and_columns(smoke: Path) -> None:
@@ -112,7 +113,12 @@ def test_tables_have_the_papers_rows_and_columns(smoke: Path) -> None:
             assert all(success.match(cell) for cell in metric_row[2:]), metric_row
         for metric_row in rows[2::2]:
             assert all(error.match(cell) for cell in metric_row[2:]), metric_row
-    assert "in the paper" in (smoke / "table1.md").read_text()
+    comparison = (smoke / "table1.md").read_text().split("simulated / the paper", 1)[1]
+    rows = markdown_table(comparison)
+    assert rows[0] == ["Method", "Metric", "Cylinder", "Average"]
+    pca = rows[3][2:]  # "ours / the paper's" for PCA's success on Cylinder and Average
+    assert all(re.match(r"^\d+(\.\d)?% / ", cell) for cell in pca), pca
+    assert [cell.split(" / ")[1] for cell in pca] == ["90%", "50%"]
 
 
 # --------------------------------------------------------------------------- resume
