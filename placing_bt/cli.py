@@ -18,7 +18,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from placing_bt import evaluation
+from placing_bt import evaluation, faults
 from placing_bt.estimation import train_cli
 from sim_world import collect
 
@@ -58,9 +58,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"placing-bt: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
+        hooks = [faults.plan_hook(args.faults)] if args.faults else None
         trial = run_trial(TrialSpec(tree=args.tree, ports=ports, nodes=nodes, seed=args.seed,
                                     record=Path(args.record) if args.record else None,
-                                    max_sim_time=args.max_sim_time))
+                                    max_sim_time=args.max_sim_time), hooks=hooks)
     except BadInput as error:
         print(f"placing-bt: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -119,6 +120,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--json", metavar="FILE", help="write the JSON result")
     run.add_argument("--max-sim-time", type=float, default=60.0, help="sim-time limit, s")
     run.add_argument("--quiet", action="store_true", help="no tree display")
+    run.add_argument("--faults", metavar="PLAN", type=Path,
+                     help="inject the faults of a fault plan (docs/FAULTS.md)")
     run.set_defaults(func=cmd_run)
     nodes = sub.add_parser("nodes", help="list the node palette with ports and types")
     nodes.add_argument("--groot", metavar="FILE", help="write a Groot2 <TreeNodesModel> file")
@@ -128,6 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seconds", type=float, default=10.0, help="simulated seconds")
     bench.set_defaults(func=cmd_bench)
     # Feature commands register themselves here, one line each: module.add_subcommand(sub)
+    faults.add_subcommand(sub)
     collect.add_subcommand(sub)
     evaluation.add_subcommand(sub)
     train_cli.add_subcommand(sub)
