@@ -223,9 +223,10 @@ class CheckTableObjects(_SimNode):
     """Judge the table at the end of a household task, from ground truth.
 
     - RUNNING for ``settle`` s.
-    - SUCCESS when every object left on the table (``RecordPlacement``, scenery) still rests on
-      it upright (placing normal within ``max_tilt_deg``) and there are ``count`` of them
-      (-1: any number): a later placement did not knock an earlier one over.
+    - SUCCESS when every object outside the gripper (those left on the table by
+      ``RecordPlacement``, scenery, a released one) rests on the table upright (placing normal
+      within ``max_tilt_deg``) and there are ``count`` of them (-1: any number): a later
+      placement did not knock an earlier one over, a failed one does not lie there.
     - FAILURE naming the objects that toppled or left the table, or the count.
     - Writes ``objects_upright`` (upright on the table) either way.
     """
@@ -246,14 +247,14 @@ class CheckTableObjects(_SimNode):
         if world.time() - self._t0 < self.get("settle"):
             return Status.RUNNING
         limit = np.radians(self.get("max_tilt_deg"))
-        states = world.kept_object_states()
-        wrong = [f"'{s.name}' " + ("left the table" if not s.on_table else
+        states = world.object_states()
+        wrong = [f"'{s.name}' " + ("is not on the table" if not s.on_table else
                                    f"toppled ({np.degrees(s.tilt_rad):.0f} deg)")
                  for s in states if not s.on_table or s.tilt_rad > limit]
         self.set("objects_upright", len(states) - len(wrong))
         if wrong:
-            return self.fail(f"{len(wrong)} of {len(states)} objects on the table are not "
-                             f"upright: {', '.join(wrong)}")
+            return self.fail(f"{len(wrong)} of {len(states)} objects outside the gripper are "
+                             f"not upright on the table: {', '.join(wrong)}")
         count = self.get("count")
         if count != -1 and len(states) != count:
             return self.fail(f"{len(states)} objects stand on the table, expected {count}")

@@ -8,7 +8,7 @@ fingers coupled by a gear constraint, combined friction ~1, friction anchors, 10
 iterations). Ground truth ("mocap"): ``object_pose``, ``true_R_gripper_placing``,
 ``object_table_contact``. Household tasks: ``keep_object`` leaves the placed object simulated
 on the table (the next handover brings a new one), ``put_on_table`` stands scenery there,
-``kept_object_states`` and ``objects_near`` are their ground truth.
+``object_states`` and ``objects_near`` are the ground truth of every object outside the gripper.
 """
 
 from __future__ import annotations
@@ -79,8 +79,9 @@ class KeptObject:
 
 
 @dataclass(frozen=True)
-class KeptState:
-    """Ground truth of a kept object: its frame's position, placing-normal tilt, table contact."""
+class ObjectState:
+    """Ground truth of an object outside the gripper: its frame's position, its placing
+    normal's tilt from world up, whether it touches the table."""
 
     name: str
     position: np.ndarray
@@ -565,26 +566,30 @@ class SimWorld:
         position = np.array([xy[0], xy[1], self.config.table.height + depth + 1e-4])
         self.kept_objects.append(KeptObject(self._create_body(spec, position, rotation), spec))
 
-    def kept_object_states(self) -> list[KeptState]:
-        """Ground truth of every kept object: where it is, its tilt, whether on the table."""
+    def _free_objects(self) -> list[KeptObject]:
+        """The kept objects, and the current one once it is out of the gripper."""
+        free = list(self.kept_objects)
+        if self.object_id is not None and self.object_spec is not None \
+                and not self.object_gripper_contact():
+            free.append(KeptObject(self.object_id, self.object_spec))
+        return free
+
+    def object_states(self) -> list[ObjectState]:
+        """Ground truth of every object outside the gripper (kept ones, a released one)."""
         states = []
-        for kept in self.kept_objects:
-            pose = self._body_pose(kept.body, kept.spec)
-            normal = (pose.rotation @ kept.spec.R_object_placing)[:, 2]
-            states.append(KeptState(name=kept.spec.name, position=pose.position,
-                                    tilt_rad=float(np.arccos(np.clip(normal[2], -1.0, 1.0))),
-                                    on_table=self._table_contact(kept.body)))
+        for obj in self._free_objects():
+            pose = self._body_pose(obj.body, obj.spec)
+            normal = (pose.rotation @ obj.spec.R_object_placing)[:, 2]
+            states.append(ObjectState(name=obj.spec.name, position=pose.position,
+                                      tilt_rad=float(np.arccos(np.clip(normal[2], -1.0, 1.0))),
+                                      on_table=self._table_contact(obj.body)))
         return states
 
     def objects_near(self, xy: tuple[float, float], radius: float) -> list[tuple[str, float]]:
-        """Objects not in the gripper whose footprint (bounding box) comes within ``radius``
-        of ``xy`` on the table: (name, horizontal distance, m), nearest first."""
-        bodies = [(kept.body, kept.spec.name) for kept in self.kept_objects]
-        if self.object_id is not None and self.object_spec is not None \
-                and not self.object_gripper_contact():
-            bodies.append((self.object_id, self.object_spec.name))
+        """Objects outside the gripper whose footprint (bounding box) comes within ``radius``
+        of ``xy``: (name, horizontal distance, m), nearest first."""
         near = []
-        for body, name in bodies:
+        for body, name in ((obj.body, obj.spec.name) for obj in self._free_objects()):
             low, high = (np.asarray(corner)[:2] for corner in self.bullet.getAABB(body))
             gap = np.maximum(np.maximum(low - np.asarray(xy), np.asarray(xy) - high), 0.0)
             distance = float(np.hypot(*gap))
