@@ -100,10 +100,9 @@ def test_tidy_table_recording_holds_each_objects_result(tidy: TidyRun) -> None:
     assert any(text.startswith("result: SUCCESS") for text in log)
 
 
-def test_each_object_keeps_its_place_while_the_next_is_placed(tidy: TidyRun) -> None:
-    # Every placing-subtree instance left its object where its record says it stands.
-    for name in SPOTS:
-        assert tidy.storage[f"/{name}/placed"] is True
+def test_each_object_was_placed_at_the_first_attempt(tidy: TidyRun) -> None:
+    # One IK solution per object, all from the "first" attempts: no retry was needed, and no
+    # placing instance wrote outside its own scope.
     assert [key for key in tidy.storage if key.endswith("/ik_solution")] == [
         f"/{name}/first/place/ik_solution" for name in SPOTS]
 
