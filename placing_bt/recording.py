@@ -167,6 +167,7 @@ class Recorder:
             [*self._events, "contact_signal", "correction_angle"])
         self._seen: dict[str, Any] = {}  # the value last handled per key (held: identity works)
         self._object_key: tuple[int | None, str | None] = (None, None)
+        self._kept = 0  # kept objects (left on the table) already given a shape
         self._normal_true: np.ndarray | None = None
         self._normal_estimated: np.ndarray | None = None
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -250,6 +251,7 @@ class Recorder:
         self._record_statuses()  # first: the events below are what these nodes wrote
         self._handle_events(values)
         obj = self._sample_object()  # after the events: it carries this tick's estimate
+        self._record_kept_objects()
         self._rows.append(_TickRow(
             tick=tick, nanos=self._now[1], q=[joints[name] for name in self._joint_names],
             pressure=world.tactile().pressure, wrench=world.wrench(), obj=obj,
@@ -325,19 +327,41 @@ class Recorder:
             self._normal_true = None
             return
         self._normal_true = spec.R_object_placing[:, 2].copy()
-        colour = tuple(int(255 * c) for c in spec.colour)
-        if spec.shape == "cylinder":
-            shape: Any = rr.Cylinders3D(lengths=[spec.size[2]], radii=[spec.radius],
-                                        colors=[colour], fill_mode="solid")
-        elif (spec.shape == "mesh" and spec.mesh is not None
-              and spec.mesh.suffix.lower() in MESH_SUFFIXES):
-            shape = rr.Asset3D(path=spec.mesh, albedo_factor=colour)
-            self._log_at("world/object", rr.InstancePoses3D(scales=[[spec.mesh_scale] * 3]))
-        else:  # a box, or a mesh Rerun cannot read: its bounding box
-            shape = rr.Boxes3D(half_sizes=[[s / 2 for s in spec.size]], colors=[colour],
-                               fill_mode="solid")
+        shape = self._object_shape("world/object", spec)
         self._log_at("world/object", shape)
         self._log_text("tree/log", f"object '{spec.name}' ({spec.shape}) in the world", "INFO")
+
+    def _object_shape(self, entity: str, spec: ObjectSpec) -> Any:
+        colour = tuple(int(255 * c) for c in spec.colour)
+        if spec.shape == "cylinder":
+            return rr.Cylinders3D(lengths=[spec.size[2]], radii=[spec.radius], colors=[colour],
+                                  fill_mode="solid")
+        if (spec.shape == "mesh" and spec.mesh is not None
+                and spec.mesh.suffix.lower() in MESH_SUFFIXES):
+            self._log_at(entity, rr.InstancePoses3D(scales=[[spec.mesh_scale] * 3]))
+            return rr.Asset3D(path=spec.mesh, albedo_factor=colour)
+        # a box, or a mesh Rerun cannot read: its bounding box
+        return rr.Boxes3D(half_sizes=[[s / 2 for s in spec.size]], colors=[colour],
+                          fill_mode="solid")
+
+    def _record_kept_objects(self) -> None:
+        """Objects left on the table (household tasks): shape once, pose when one is added
+        and at every flush (a kept object that topples later shows it)."""
+        kept = getattr(self.world, "kept_objects", [])
+        for index in range(self._kept, len(kept)):
+            obj = kept[index]
+            self._log_at(_kept_entity(index, obj), self._object_shape(
+                _kept_entity(index, obj), obj.spec))
+        if len(kept) != self._kept:
+            self._kept = len(kept)
+            self._log_kept_poses()
+
+    def _log_kept_poses(self) -> None:
+        for index, obj in enumerate(getattr(self.world, "kept_objects", [])):
+            pose = self.world.body_pose(obj.body, obj.spec)
+            self._log_at(_kept_entity(index, obj), rr.Transform3D(
+                translation=pose.position,
+                quaternion=Rotation.from_matrix(pose.rotation).as_quat()))
 
     # ------------------------------------------------------------------ events (on change)
     def _on_overlay(self, overlay: Any, values: dict[str, Any]) -> None:
@@ -408,6 +432,7 @@ class Recorder:
         rows, self._rows = self._rows, []
         if not rows:
             return
+        self._log_kept_poses()
         ticks = np.fromiter((r.tick for r in rows), dtype=np.int64, count=len(rows))
         nanos = np.fromiter((r.nanos for r in rows), dtype=np.int64, count=len(rows))
         every = _time_columns(ticks, nanos)
@@ -519,6 +544,10 @@ class Recorder:
 
 def _nanos(seconds: float) -> int:
     return round(seconds * 1e9)
+
+
+def _kept_entity(index: int, obj: Any) -> str:
+    return f"world/kept/{index}_{obj.spec.name}"
 
 
 def _time_columns(ticks: np.ndarray, nanos: np.ndarray) -> list[rr.TimeColumn]:

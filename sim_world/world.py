@@ -502,9 +502,10 @@ class SimWorld:
         """The object frame (not its centre of mass) in the world."""
         if self.object_id is None or self.object_spec is None:
             raise RuntimeError("no object in the world")
-        return self._body_pose(self.object_id, self.object_spec)
+        return self.body_pose(self.object_id, self.object_spec)
 
-    def _body_pose(self, body: int, spec: ObjectSpec) -> Pose:
+    def body_pose(self, body: int, spec: ObjectSpec) -> Pose:
+        """The frame (not the centre of mass) of any object body in the world."""
         position, orientation = self.bullet.getBasePositionAndOrientation(body)
         rotation = np.array(self.bullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
         origin = np.asarray(position) - rotation @ np.asarray(spec.com_offset)
@@ -578,7 +579,7 @@ class SimWorld:
         """Ground truth of every object outside the gripper (kept ones, a released one)."""
         states = []
         for obj in self._free_objects():
-            pose = self._body_pose(obj.body, obj.spec)
+            pose = self.body_pose(obj.body, obj.spec)
             normal = (pose.rotation @ obj.spec.R_object_placing)[:, 2]
             states.append(ObjectState(name=obj.spec.name, position=pose.position,
                                       tilt_rad=float(np.arccos(np.clip(normal[2], -1.0, 1.0))),

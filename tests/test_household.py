@@ -88,7 +88,9 @@ def test_tidy_table_places_three_objects_with_a_result_each(tidy: TidyRun) -> No
 def test_tidy_table_recording_holds_each_objects_result(tidy: TidyRun) -> None:
     verify_recording(tidy.recording)
     log = []
+    entities = set()
     for chunk in RrdReader(tidy.recording).stream():
+        entities.add(chunk.entity_path.lstrip("/"))
         batch = chunk.to_record_batch()
         if chunk.entity_path.lstrip("/") == "tree/log" and "TextLog:text" in batch.schema.names:
             log += [text for row in batch.column("TextLog:text").to_pylist() if row
@@ -98,6 +100,8 @@ def test_tidy_table_recording_holds_each_objects_result(tidy: TidyRun) -> None:
         assert any(f"/{name}/place_at/record:" in text and line in text for text in log), name
     assert any("check_table" in text and "3 objects upright" in text for text in log)
     assert any(text.startswith("result: SUCCESS") for text in log)
+    # The placed objects stay in the 3D view after the next handover.
+    assert {f"world/kept/{i}_{name}" for i, name in enumerate(SPOTS)} <= entities
 
 
 def test_each_object_was_placed_at_the_first_attempt(tidy: TidyRun) -> None:
