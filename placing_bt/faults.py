@@ -33,8 +33,9 @@ sim-only nodes, so that this module never imports the simulator when it is loade
 
 Triggers: ``tick = N`` fires inside the Nth tick of a target node, before the node runs;
 ``time = T`` (robot clock, s) and ``when = "{key} OP literal"`` are checked before every tree
-tick. A fault fires once; ``ticks = N`` ends it after N ticks (of the node for behaviour faults,
-of the tree for world faults), otherwise it lasts to the end of the run.
+tick (by the root's probe: the runner ticks the root itself, without py_trees' handlers).
+A fault fires once; ``ticks = N`` ends it after N ticks (of the node for behaviour faults, of
+the tree for world faults), otherwise it lasts to the end of the run.
 """
 
 from __future__ import annotations
@@ -91,7 +92,7 @@ class PlanError(BadInput):
     """A fault plan cannot be used: one "file:line: message" line per problem."""
 
     def __init__(self, problems: Sequence[PlanProblem]) -> None:
-        self.problems = tuple(problems)
+        self.problems = tuple(sorted(problems, key=lambda p: (p.file, p.line)))
         super().__init__("\n".join(str(problem) for problem in self.problems))
 
 
@@ -180,8 +181,12 @@ def lookup(values: Mapping[str, Any], key: str) -> tuple[str, Any]:
 
 
 def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) or (
-        hasattr(value, "dtype") and getattr(value, "shape", None) == () and
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, (int, float)):
+        return True
+    # numpy scalars (np.float64 from a node's arithmetic)
+    return hasattr(value, "dtype") and getattr(value, "shape", None) == () and (
         value.dtype.kind in "iuf")
 
 
@@ -754,10 +759,9 @@ class _PlanReader:
         self.unknown_keys(table, (*_FAULT_KEYS, *(p.name for p in kind.params)), "fault", index,
                           f"a '{kind.name}' fault")
         targets = self.globs(table, "target", "fault", index)
-        trigger = self.trigger(table, index, line, targets)
-        if kind.on_nodes:
-            if not targets:
-                self.error(line, f"a '{kind.name}' fault needs a target (a node path glob)")
+        if kind.on_nodes and not targets:
+            self.error(line, f"a '{kind.name}' fault needs a target (a node path glob)")
+        trigger = self.trigger(table, index, line, targets, quiet=kind.on_nodes)
         ticks = self.typed(table, "ticks", _TICKS, "fault", index) if "ticks" in table else (
             kind.default_ticks)
         if kind.name in ("delay",) and "ticks" not in table:
@@ -787,14 +791,15 @@ class _PlanReader:
         return known[name]
 
     def trigger(self, table: dict[str, Any], index: int, line: int,
-                targets: tuple[NodeGlob, ...]) -> Trigger:
+                targets: tuple[NodeGlob, ...], *, quiet: bool) -> Trigger:
+        """The fault's trigger (``quiet``: a missing target was reported already)."""
         given = [key for key in ("tick", "time", "when") if key in table]
         if len(given) > 1:
             self.error(self.where.key("fault", index, given[1]),
                        f"one trigger per fault: {' and '.join(given)} given")
         kind = given[0] if given else "tick"
         if kind == "tick":
-            if not targets:
+            if not targets and not quiet:
                 self.error(line, "the tick trigger counts a target's ticks: give a target, or "
                                  "trigger by time = T or when = \"{key} OP literal\"")
             tick = self.typed(table, "tick", Param("tick", "int", 1, minimum=1), "fault", index)
@@ -1317,7 +1322,7 @@ def check_expectation(expect: Expectation, outcome: Outcome) -> list[Check]:
                                              status in n.statuses | n.forced]) for glob in globs]
     checks += [_node_check("halted", glob, [n for n in nodes if glob.matches(n.path) and n.halts])
                for glob in expect.halted]
-    values = _final_blackboard(outcome)
+    values = dict(py_trees.blackboard.Blackboard.storage)  # the run's (one store per process)
     for condition in expect.blackboard:
         holds, found = condition.holds(values)
         checks.append(Check(f"blackboard {condition.text}", holds, found))
@@ -1327,10 +1332,6 @@ def check_expectation(expect: Expectation, outcome: Outcome) -> list[Check]:
 def _node_check(label: str, glob: NodeGlob, matched: list[NodeRecord]) -> Check:
     return Check(f"{label} {glob.text}", bool(matched),
                  ", ".join(n.path for n in matched[:3]) or "no matching node did")
-
-
-def _final_blackboard(outcome: Outcome) -> dict[str, Any]:
-    return dict(py_trees.blackboard.Blackboard.storage)  # the run's store (one per process)
 
 
 def check_safety(names: Sequence[str], outcome: Outcome, json_path: Path, recording: Path, *,

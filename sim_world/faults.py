@@ -275,7 +275,7 @@ def _register() -> None:
                                  "the torso stops and ignores commands", (), TorsoStall))
     register_injection(Injection(
         "object_slip", "world", "an impulse on the held object (one physics step)",
-        (Param("impulse", "vector3", [0.0, 0.0, -0.3], "linear impulse in the world, N s"),
+        (Param("impulse", "vector3", [0.0, 0.0, 0.25], "linear impulse in the world, N s"),
          Param("angular_impulse", "vector3", [0.0, 0.0, 0.0],
                "angular impulse in the world, N m s")), ObjectSlip))
     register_injection(Injection("table_removed", "world",
