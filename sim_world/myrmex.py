@@ -38,6 +38,7 @@ class MyrmexConfig:
     shear_crosstalk: float = 0.6  # share of the tangential load read as pressure
     shear_stiffness: float = 4000.0  # N/m: lateral foam stiffness (shift = F_t / k)
     max_shear_shift: float = 0.004  # m: the foam tears loose beyond this (slip)
+    edge_spread: float = 0.005  # m: how far a load on the pad's rim spreads through the foam
     blur_edge: float = 0.12  # crosstalk weight of each 4-neighbour
     blur_corner: float = 0.04  # crosstalk weight of each diagonal neighbour
     noise_sd: float = 0.01  # Gaussian noise on [0, 1] per taxel and frame
@@ -55,6 +56,9 @@ class PadState:
     normal_force: float  # N, summed over the pad's contacts with the object
     tangential_force: np.ndarray  # (3,) N, net friction force the object exerts on the pad
     shear_load: float = 0.0  # N, sum of the contacts' friction force magnitudes (>= net)
+    # (point (3,) world, normal force N) where something else (the table) presses the pad,
+    # typically on its rim, outside the taxel grid
+    edge_contacts: tuple[tuple[np.ndarray, float], ...] = ()
 
 
 @dataclass
@@ -113,7 +117,7 @@ class MyrmexPads:
                        distance: DistanceFn) -> np.ndarray:
         """Noise-free taxel forces (2, 16, 16) in N before the foam's blur."""
         cfg = self.config
-        if all(pad.normal_force <= 0.0 for pad in pads):
+        if all(pad.normal_force <= 0.0 and not pad.edge_contacts for pad in pads):
             return np.zeros((2, ROWS, COLS))  # nothing touches the pads: skip the geometry
         points, normals, shifts = [], [], []
         for index, pad in enumerate(pads):
@@ -140,7 +144,20 @@ class MyrmexPads:
             shear = max(pad.shear_load, math.sqrt(float(net @ net)))
             reported = pad.normal_force + cfg.shear_crosstalk * shear
             forces[index] = cfg.gain[index] * reported * indentation[index] / total
+        for index, pad in enumerate(pads):
+            if pad.edge_contacts:
+                forces[index] += cfg.gain[index] * self._edge_load(points[index], pad)
         return forces.reshape(2, ROWS, COLS)
+
+    def _edge_load(self, points: np.ndarray, pad: PadState) -> np.ndarray:
+        """A table pressing the pad's rim compresses the foam there: the load reaches the
+        nearest taxels, decaying with distance (the rim lies 7.5 mm outside the grid)."""
+        load = np.zeros(len(points))
+        for where, force in pad.edge_contacts:
+            distance = np.sqrt(((points - where) ** 2).sum(axis=1))
+            weights = np.exp(-distance / self.config.edge_spread)
+            load += force * weights / max(weights.sum(), 1e-12)
+        return load
 
     def read_out(self, force: np.ndarray) -> TactileOutput:
         """Foam blur, bias, noise, dead taxels, saturation and 12-bit quantisation."""

@@ -334,7 +334,10 @@ class SimWorld:
         for link, state in zip(self._pad_links, links, strict=True):
             rotation = np.array(self.bullet.getMatrixFromQuaternion(state[5])).reshape(3, 3)
             normal, tangential, shear = _pad_forces(contacts, link, self.object_id)
-            states.append(PadState(np.array(state[4]), rotation, normal, tangential, shear))
+            edge = tuple((np.asarray(p[5]), p[9]) for p in contacts
+                         if p[3] == link and p[2] != self.object_id and p[9] > 0.0)
+            states.append(PadState(np.array(state[4]), rotation, normal, tangential, shear,
+                                   edge))
         return tuple(states)  # type: ignore[return-value]
 
     def _pad_contact_forces(self, link: int) -> tuple[float, np.ndarray, float]:
