@@ -1203,7 +1203,7 @@ class Outcome:
 
     plan: str
     tree: str
-    status: str  # SUCCESS | FAILURE | INTERRUPTED | EXCEPTION
+    status: str  # SUCCESS | FAILURE | INTERRUPTED | ERROR (the runner caught a raise) | EXCEPTION
     failure_reason: str | None
     exception: str | None
     exit_code: int  # what `placing-bt run` would exit with

@@ -105,11 +105,22 @@ class Runner:
                     break
                 self.robot.advance(TICK_PERIOD)
         except KeyboardInterrupt:
-            self.halt()
+            self._halt_safely()
             blackboard.record_failure(f"{self.tree.root.name}: interrupted by the user")
             status = "INTERRUPTED"
+        except Exception as error:  # noqa: BLE001 - a composite or observer raised: report it
+            self._halt_safely()
+            blackboard.record_failure(f"{self.tree.root.name}: the tree raised "
+                                      f"{type(error).__name__}: {error}")
+            status = "ERROR"
         return self._result(status, time.perf_counter() - started, tick_time,
                             self.robot.time() - t0)
+
+    def _halt_safely(self) -> None:
+        try:
+            self.halt()
+        except Exception as error:  # noqa: BLE001 - still write the result
+            blackboard.record_failure(f"{self.tree.root.name}: halting raised {error!r}")
 
     def halt(self) -> None:
         """Halt every running node: each stops what it commanded (torso, arm)."""

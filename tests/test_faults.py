@@ -113,19 +113,20 @@ class _Escape(faults.BehaviourFault):
         yield  # pragma: no cover
 
 
-def test_an_exception_that_escapes_the_tree_is_reported(tmp_path: Path,
-                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+def test_an_exception_raised_above_every_guard_is_reported(tmp_path: Path,
+                                                          monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(faults.injections(), "escape", faults.Injection(
         "escape", "behaviour", "test only", (), _Escape, on_nodes=True))
-    # Below a SubTree node the decorator's guard would catch it (FAILURE with a reason): only
-    # the root Sequence has no guard above it.
+    # The root Sequence has no node guard above it: the runner catches what it raises, halts
+    # the tree and reports ERROR with the exception, so nothing escapes and the result is valid.
     path = write_plan(tmp_path, '[[fault]]\ntarget = "trial"\ntick = 300\ninject = "escape"\n')
     outcome = faults.run_plan(faults.load_plan(path), tree=PLAIN, out_dir=tmp_path / "out")
-    assert outcome.status == "EXCEPTION" and "a bug in a composite" in outcome.exception
+    assert outcome.status == "ERROR" and outcome.exception is None
+    assert "a bug in a composite" in outcome.failure_reason
     checks = {check.what: check.passed for check in outcome.checks}
-    assert checks == {"safety no_exception": False, "safety torso_stopped": True,
-                      "safety gripper_holds": True, "safety result_valid": False,
-                      "safety recording_valid": True}  # the recording says UNFINISHED
+    assert checks == {"safety no_exception": True, "safety torso_stopped": True,
+                      "safety gripper_holds": True, "safety result_valid": True,
+                      "safety recording_valid": True}
 
 
 # ============================================================================ bad plans

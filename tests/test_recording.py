@@ -287,17 +287,17 @@ def test_behaviour_that_raises_leaves_a_complete_file(tmp_path: Path) -> None:
     world = SimWorld(seed=3)
     root = py_trees.composites.Sequence(name="trial", memory=True, children=[_Raises()])
     path = tmp_path / "raised.rrd"
-    with pytest.raises(ValueError, match="a bug"), \
-            Recorder(path, world=world, tree_root=root) as recorder:
-        run(root, world, recorder)
+    with Recorder(path, world=world, tree_root=root) as recorder:
+        result = run(root, world, recorder)  # the runner catches it: no exception escapes
+        recorder.close(result)
     world.close()
+    assert result.status == "ERROR" and "a bug in a behaviour" in result.failure_reason
     assert recorder.closed
     verify_recording(path)
     rec = read(path)
     assert rec.rows("tactile/left") == 4  # the 5th tick raised before the observers ran
-    assert any("run aborted: ValueError: a bug in a behaviour" in line
-               for line in rec.texts("tree/log"))
-    assert rec.texts("result")[0].startswith("result: UNFINISHED")
+    assert rec.texts("result")[0].startswith("result: ERROR")
+    assert "a bug in a behaviour" in rec.texts("result")[0]
 
 
 def test_verify_rejects_a_broken_file(tmp_path: Path) -> None:

@@ -180,9 +180,17 @@ class PortedBehaviour(py_trees.behaviour.Behaviour):
         try:
             return self.step()
         except NodeFailure as failure:
-            return self.fail(str(failure))
+            return self._failed_mid_action(str(failure))
         except Exception as error:  # noqa: BLE001
-            return self.fail(_describe(error))
+            return self._failed_mid_action(_describe(error))
+
+    def _failed_mid_action(self, why: str) -> Status:
+        """A node that fails by raising may have been moving: stop what it commanded."""
+        try:
+            self.halt()
+        except Exception as error:  # noqa: BLE001
+            why += f" (and halting raised {_describe(error)})"
+        return self.fail(why)
 
     def terminate(self, new_status: Status) -> None:
         if new_status is Status.INVALID and self.status is Status.RUNNING:

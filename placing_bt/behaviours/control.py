@@ -564,10 +564,13 @@ class AlwaysSuccess(_StandardLeaf):
 
 @_standard
 class AlwaysFailure(_StandardLeaf):
-    """FAILURE on every tick (reason: "AlwaysFailure")."""
+    """FAILURE on every tick, with ``reason`` as the failure reason (a recovery that gives up
+    says why instead of hiding the cause behind "AlwaysFailure")."""
+
+    PORTS = (input_port("reason", str, "AlwaysFailure", "the failure reason to report"),)
 
     def step(self) -> Status:
-        return self.fail("AlwaysFailure")
+        return self.fail(self.get("reason"))
 
 
 @_standard

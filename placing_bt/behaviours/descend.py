@@ -13,35 +13,10 @@ import numpy as np
 from py_trees.common import Status
 
 from placing_bt.behaviours.base import NodeFailure, PortedBehaviour
+from placing_bt.behaviours.sensing import StaleWatch, checked_frame
 from placing_bt.palette import register
 from placing_bt.ports import input_port, output_port
-from placing_bt.robot import Robot, TactileFrame
-
-STALE_TICKS = 5  # identical stamps in a row before the sensor counts as stale
-
-
-def checked_frame(frame: TactileFrame) -> TactileFrame:
-    """Refuse a frame that no estimator or detector may use (never a silent wrong value)."""
-    if frame.pressure.shape != (2, 16, 16):
-        raise NodeFailure(f"tactile frame has shape {frame.pressure.shape}, expected (2, 16, 16)")
-    if not np.all(np.isfinite(frame.pressure)):
-        raise NodeFailure("tactile frame contains NaN/inf values (sensor fault)")
-    return frame
-
-
-class _StaleWatch:
-    """Counts ticks on which the sensor stamp did not advance."""
-
-    def __init__(self) -> None:
-        self.last: float | None = None
-        self.repeats = 0
-
-    def check(self, stamp: float) -> None:
-        self.repeats = self.repeats + 1 if stamp == self.last else 0
-        self.last = stamp
-        if self.repeats >= STALE_TICKS:
-            raise NodeFailure(f"tactile frames are stale: stamp {stamp:.3f} s repeated "
-                              f"{self.repeats} ticks (sensor fault)")
+from placing_bt.robot import Robot
 
 
 @register
@@ -66,7 +41,7 @@ class CalibrateContact(PortedBehaviour):
             raise NodeFailure(f"frames = {self.get('frames')}: the reference needs >= 50")
         self._images: list[np.ndarray] = []
         self._wrenches: list[np.ndarray] = []
-        self._stale = _StaleWatch()
+        self._stale = StaleWatch()
 
     def step(self) -> Status:
         robot = self.require_robot()
@@ -134,7 +109,7 @@ class DescendUntilContact(PortedBehaviour):
         self._z0 = robot.torso_position()
         self._t0 = robot.time()
         self._reference = self.get("reference")
-        self._stale = _StaleWatch()
+        self._stale = StaleWatch()
         if self.get("speed") <= 0:
             raise NodeFailure(f"speed must be positive, got {self.get('speed')}")
 

@@ -13,6 +13,7 @@ import numpy as np
 from py_trees.common import Status
 
 from placing_bt.behaviours.base import Literal, NodeFailure, PortedBehaviour
+from placing_bt.behaviours.sensing import StaleWatch, checked_frame
 from placing_bt.estimation import METHODS, Estimator, EstimatorError, make_estimator
 from placing_bt.estimation.oracle import OracleEstimator
 from placing_bt.estimation.rotations import angle_between
@@ -32,8 +33,9 @@ class EstimatePlacingNormal(PortedBehaviour):
     - SUCCESS when the estimator returned a valid estimate; writes ``R_gripper_placing``,
       ``placing_normal_gripper``, ``placing_normal_world``, ``estimate_valid`` = True,
       ``estimate_overlay`` and, where the robot has motion capture, ``angular_error_rad``.
-    - FAILURE when the estimate is invalid (no contact, no line found, NaN frames, ...):
-      writes ``estimate_valid`` = False and the estimator's reason.
+    - FAILURE when the estimate is invalid (no contact, no line found, ...): writes
+      ``estimate_valid`` = False and the estimator's reason; and on a NaN, wrongly shaped or
+      stale tactile frame (a sensor fault), whatever the method.
     - The estimator (and its weights) is built in ``setup``: a bad method or weights file
       fails there, before the first tick.
     """
@@ -93,15 +95,17 @@ class EstimatePlacingNormal(PortedBehaviour):
     def start(self) -> None:
         self._frames: list[np.ndarray] = []
         self._wrenches: list[np.ndarray] = []
-        self._last_stamp: float | None = None
+        self._stale = StaleWatch()
 
     def step(self) -> Status:
         robot = self.require_robot()
-        frame = robot.tactile()
-        if frame.stamp != self._last_stamp:
+        # Every frame is vetted, whatever the method: an average of frames hides a NaN burst
+        # or a dropout, and even the oracle must not place from a faulty hand.
+        frame = checked_frame(robot.tactile())
+        self._stale.check(frame.stamp)
+        if self._stale.repeats == 0:
             self._frames.append(frame.pressure)
             self._wrenches.append(robot.wrench())
-            self._last_stamp = frame.stamp
         if len(self._frames) < self.get("frames"):
             return Status.RUNNING
         estimator = self._estimator_for(self.get("method"), self.get("weights"))

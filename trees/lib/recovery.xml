@@ -27,7 +27,7 @@
         <EstimatePlacingNormal name="estimate_fallback" method="{fallback_method}"
                                R_gripper_placing="{R_gripper_placing}"/>
       </Timeout>
-      <AlwaysFailure name="abort_no_valid_estimate"/>
+      <AlwaysFailure name="abort_no_valid_estimate" reason="no estimator gave a valid estimate: not placing"/>
     </Fallback>
   </BehaviorTree>
 
@@ -39,7 +39,7 @@
                             ik_solution="{ik_solution}"/>
       <SolveReorientationIK name="solve_ik_more_seeds" seeds="40" target="{target}"
                             ik_solution="{ik_solution}"/>
-      <AlwaysFailure name="abort_no_ik_solution"/>
+      <AlwaysFailure name="abort_no_ik_solution" reason="no IK solution for the correction, even with 40 seeds"/>
     </Fallback>
   </BehaviorTree>
 
@@ -70,7 +70,7 @@
       </Timeout>
       <Sequence name="retract_holding">
         <RetractTorso name="retract_holding_object" distance="0.1" duration="2.0"/>
-        <AlwaysFailure name="failed_object_held_torso_retracted"/>
+        <AlwaysFailure name="failed_object_held_torso_retracted" reason="placing failed: the object is held and the torso retracted"/>
       </Sequence>
     </Fallback>
   </BehaviorTree>
