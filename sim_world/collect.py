@@ -33,7 +33,7 @@ class CollectionPlan:
     samples_per_object: int
     seed: int
     angle_range: float = 60.0  # deg, uniform in [-range, range]
-    offset_range: float = 0.01  # m, uniform around the object's default offset
+    offset_range: float = 0.04  # m, uniform around the object's default offset
     posture_noise: float = 0.05  # rad, uniform perturbation of each arm joint
     settle: float = 0.3  # s after the handover
 
@@ -110,7 +110,8 @@ def add_subcommand(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--samples-per-object", type=int, default=800)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--angle-range", type=float, default=60.0, help="+- degrees")
-    parser.add_argument("--offset-range", type=float, default=0.01, help="+- m")
+    parser.add_argument("--offset-range", type=float, default=0.04,
+                        help="+- m along the approach axis (wide: unseen objects sit anywhere)")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--out", type=Path, required=True)
     parser.set_defaults(func=_cmd_collect)

@@ -43,6 +43,8 @@ def add_score_subcommand(sub: Any) -> None:
     parser.add_argument("--data", type=Path, required=True, help="held-out dataset (v1)")
     parser.add_argument("--methods", default="pca,hough,structure-tensor,placenet-tactile,"
                         "placenet-tactile-ft,placenet-ft")
+    parser.add_argument("--models", type=Path, default=None,
+                        help="folder of placenet-*.pt to score instead of the shipped models/")
     parser.set_defaults(func=_cmd_score)
 
 
@@ -57,7 +59,8 @@ def _cmd_score(args: Any) -> int:
 
     try:
         data = read_dataset(args.data)
-        estimators = {m: make_estimator(m) for m in args.methods.split(",") if m}
+        methods = [m for m in args.methods.split(",") if m]
+        estimators = {m: make_estimator(m, _weights(args.models, m)) for m in methods}
     except (DatasetError, EstimatorError) as error:
         print(f"placing-bt score: {error}", file=sys.stderr)
         return 2
@@ -82,3 +85,8 @@ def _cmd_score(args: Any) -> int:
         print(f"| {name} | " + " | ".join(cells)
               + f" | {invalid} | {1000 * float(np.median(latencies)):.3f} |")
     return 0
+
+
+def _weights(folder: Path | None, method: str) -> Path | None:
+    return folder / f"{method}.pt" if folder is not None and method.startswith("placenet") \
+        else None
