@@ -13,7 +13,7 @@ import numpy as np
 from py_trees.common import Status
 
 from placing_bt.behaviours.base import NodeFailure, PortedBehaviour
-from placing_bt.behaviours.sensing import StaleWatch, checked_frame
+from placing_bt.behaviours.sensing import FrameCollector, StaleWatch, checked_frame
 from placing_bt.palette import register
 from placing_bt.ports import input_port, output_port
 from placing_bt.robot import Robot
@@ -39,21 +39,13 @@ class CalibrateContact(PortedBehaviour):
     def start(self) -> None:
         if self.get("frames") < 50:
             raise NodeFailure(f"frames = {self.get('frames')}: the reference needs >= 50")
-        self._images: list[np.ndarray] = []
-        self._wrenches: list[np.ndarray] = []
-        self._stale = StaleWatch()
+        self._samples = FrameCollector()
 
     def step(self) -> Status:
-        robot = self.require_robot()
-        frame = checked_frame(robot.tactile())
-        self._stale.check(frame.stamp)
-        if self._stale.repeats == 0:
-            self._images.append(frame.pressure)
-            self._wrenches.append(np.asarray(robot.wrench(), dtype=float))
-        if len(self._images) < self.get("frames"):
+        if self._samples.collect(self.require_robot()) < self.get("frames"):
             return Status.RUNNING
-        images = np.asarray(self._images)
-        wrenches = np.asarray(self._wrenches)
+        images = np.asarray(self._samples.frames)
+        wrenches = np.asarray(self._samples.wrenches)
         if not np.all(np.isfinite(wrenches)):
             return self.fail("wrist F/T readings contain NaN/inf values (sensor fault)")
         means = images.mean(axis=(2, 3))  # (frames, 2)

@@ -13,7 +13,7 @@ import numpy as np
 from py_trees.common import Status
 
 from placing_bt.behaviours.base import Literal, NodeFailure, PortedBehaviour
-from placing_bt.behaviours.sensing import StaleWatch, checked_frame
+from placing_bt.behaviours.sensing import FrameCollector
 from placing_bt.estimation import METHODS, Estimator, EstimatorError, make_estimator
 from placing_bt.estimation.oracle import OracleEstimator
 from placing_bt.estimation.rotations import angle_between
@@ -93,25 +93,18 @@ class EstimatePlacingNormal(PortedBehaviour):
         return estimator
 
     def start(self) -> None:
-        self._frames: list[np.ndarray] = []
-        self._wrenches: list[np.ndarray] = []
-        self._stale = StaleWatch()
+        self._samples = FrameCollector()
 
     def step(self) -> Status:
         robot = self.require_robot()
         # Every frame is vetted, whatever the method: an average of frames hides a NaN burst
         # or a dropout, and even the oracle must not place from a faulty hand.
-        frame = checked_frame(robot.tactile())
-        self._stale.check(frame.stamp)
-        if self._stale.repeats == 0:
-            self._frames.append(frame.pressure)
-            self._wrenches.append(robot.wrench())
-        if len(self._frames) < self.get("frames"):
+        if self._samples.collect(robot) < self.get("frames"):
             return Status.RUNNING
         estimator = self._estimator_for(self.get("method"), self.get("weights"))
         R_world_gripper = robot.gripper_pose().rotation
-        estimate = estimator.estimate(np.mean(self._frames, axis=0),
-                                      np.mean(self._wrenches, axis=0), R_world_gripper)
+        estimate = estimator.estimate(np.mean(self._samples.frames, axis=0),
+                                      np.mean(self._samples.wrenches, axis=0), R_world_gripper)
         self.set("estimate_valid", bool(estimate.valid))
         self.set("estimate_overlay", dict(estimate.overlay, method=estimator.name))
         if not estimate.valid:

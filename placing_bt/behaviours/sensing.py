@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from placing_bt.behaviours.base import NodeFailure
-from placing_bt.robot import TactileFrame
+from placing_bt.robot import Robot, TactileFrame
 
 STALE_TICKS = 5  # identical stamps in a row before the sensor counts as stale
 
@@ -36,3 +36,22 @@ class StaleWatch:
         if self.repeats >= STALE_TICKS:
             raise NodeFailure(f"tactile frames are stale: stamp {stamp:.3f} s repeated "
                               f"{self.repeats} ticks (sensor fault)")
+
+
+class FrameCollector:
+    """Collects fresh, vetted tactile frames (and the wrench read with each) tick by tick:
+    a repeated stamp is not counted twice, a NaN or stale stream raises NodeFailure."""
+
+    def __init__(self) -> None:
+        self.frames: list[np.ndarray] = []
+        self.wrenches: list[np.ndarray] = []
+        self._stale = StaleWatch()
+
+    def collect(self, robot: Robot) -> int:
+        """Take this tick's sample if it is new; returns how many frames are collected."""
+        frame = checked_frame(robot.tactile())
+        self._stale.check(frame.stamp)
+        if self._stale.repeats == 0:
+            self.frames.append(frame.pressure)
+            self.wrenches.append(np.asarray(robot.wrench(), dtype=float))
+        return len(self.frames)
