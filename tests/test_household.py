@@ -245,7 +245,7 @@ def test_tidy_if_free_takes_the_first_free_spot_and_retries_a_toppled_object() -
     failures = result["failures"]
     assert any("/shampoo/" in f and "spot_1/is_free" in f and "'glue_bottle'" in f
                for f in failures)
-    # PlaceNet (trained on the cylinder and cuboid) topples the shampoo; the retry places it.
+    # The F/T-only PlaceNet of the first attempt topples the shampoo; the retry places it.
     assert any("/shampoo/" in f and "/first/attempt/check_placement: object toppled" in f
                for f in failures)
 

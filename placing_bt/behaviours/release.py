@@ -38,13 +38,16 @@ class OpenGripper(_Ramp):
     """Open both fingers to ``opening`` over ``duration`` s.
 
     - RUNNING while opening.
-    - SUCCESS once the fingers are within 2 mm of ``opening``.
-    - FAILURE when they are not 0.5 s after ``duration`` (a stuck gripper).
+    - SUCCESS once the fingers are within 2 mm of ``opening``; or, 0.5 s after ``duration``,
+      when they stopped short (a finger against the table) but opened at least ``clearance``
+      beyond where they held the object: it is released (the feedback says so).
+    - FAILURE when they opened less than that (a stuck gripper: the object is still held).
     """
 
     PORTS = (
         input_port("opening", float, 0.045, "finger opening, m per finger"),
         input_port("duration", float, 1.5, "opening time, s"),
+        input_port("clearance", float, 0.005, "opening beyond the grasp that frees the object, m"),
     )
 
     def start(self) -> None:
@@ -58,6 +61,11 @@ class OpenGripper(_Ramp):
         if self.progress() >= 1.0 and abs(robot.finger_opening() - self._goal) < 0.002:
             return Status.SUCCESS
         if self.overdue():
+            opened = robot.finger_opening() - self._from
+            if opened >= self.get("clearance"):
+                self.feedback_message = (f"fingers stopped at {robot.finger_opening() * 1000:.1f}"
+                                         f" mm, {opened * 1000:.1f} mm beyond the grasp: released")
+                return Status.SUCCESS
             return self.fail(f"gripper stuck: opening {robot.finger_opening() * 1000:.1f} mm, "
                              f"commanded {self._goal * 1000:.1f} mm")
         return Status.RUNNING

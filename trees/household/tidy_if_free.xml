@@ -7,9 +7,9 @@
      a retry with {retry_method}). With no free spot the object is skipped: no handover,
      /<object>/outcome = "skipped". Results: /<object>/placed, /<object>/outcome,
      /<object>/spot_name in the JSON result.
-     By default the glue bottle takes spot_1, the shampoo spot_2 (PlaceNet, trained on the
-     cylinder and cuboid only, topples it; the retry with the structure tensor places it),
-     the Mallow Pop spot_3.
+     By default the glue bottle takes spot_1, the shampoo spot_2 (its first attempt uses the
+     F/T-only PlaceNet, which cannot tell the in-hand angle and topples it; the retry with the
+     structure tensor places it), the Mallow Pop spot_3.
        placing-bt run trees/household/tidy_if_free.xml (json free.json)
        placing-bt run trees/household/tidy_if_free.xml with set spot_3=0.64;-0.21 (taken: skipped) -->
 <root BTCPP_format="4" main_tree_to_execute="TidyIfFree">
@@ -52,8 +52,8 @@
                  radius="{radius}" detector="{detector}" seed="{seed}"/>
       </ForceSuccess>
       <ForceSuccess name="object_2">
-        <SubTree ID="PlaceAtFirstFree" name="shampoo" object="shampoo" in_hand_deg="-15"
-                 method="placenet-tactile" retry_method="structure-tensor"
+        <SubTree ID="PlaceAtFirstFree" name="shampoo" object="shampoo" in_hand_deg="-40"
+                 method="placenet-ft" retry_method="structure-tensor"
                  spot_1="{spot_1}" spot_2="{spot_2}" spot_3="{spot_3}" radius="{radius}" detector="{detector}" seed="{seed}"/>
       </ForceSuccess>
       <ForceSuccess name="object_3">
