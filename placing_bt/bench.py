@@ -106,29 +106,35 @@ def _placing_motion_rtf(world, seconds: float) -> float:
     return seconds / (time.perf_counter() - started)
 
 
-def bench_episode() -> None:
+def bench_episode(pairs: int = 3) -> None:
+    import json
+
     from placing_bt.cli import main as cli_main
 
-    with tempfile.TemporaryDirectory() as folder:
-        plain = Path(folder) / "plain.json"
-        recorded = Path(folder) / "recorded.json"
-        rrd = Path(folder) / "run.rrd"
-        tree = str(REPO / "trees" / "place_cylinder.xml")
-        args = [tree, "--set", "in_hand_deg=30", "--quiet"]
-        cli_main(["run", *args, "--json", str(plain)])  # warm-up: imports, IK model load
-        cli_main(["run", *args, "--json", str(plain)])
-        cli_main(["run", *args, "--json", str(recorded), "--record", str(rrd)])
-        import json
+    tree = str(REPO / "trees" / "place_cylinder.xml")
+    args = [tree, "--set", "in_hand_deg=30", "--quiet"]
 
-        a, b = json.loads(plain.read_text()), json.loads(recorded.read_text())
-        size = rrd.stat().st_size
+    def episode(folder: Path, record: bool) -> tuple[dict, int]:
+        out, rrd = folder / "r.json", folder / "run.rrd"
+        cli_main(["run", *args, "--json", str(out), *(["--record", str(rrd)] if record else [])])
+        return json.loads(out.read_text()), rrd.stat().st_size if record else 0
+
+    with tempfile.TemporaryDirectory() as name:
+        folder = Path(name)
+        episode(folder, True)  # warm-up: imports, IK model, the recording SDK's first stream
+        plain, recorded = [], []
+        for _ in range(pairs):  # alternate, so that load on the machine hits both alike
+            plain.append(episode(folder, False)[0])
+            recorded.append(episode(folder, True))
+    a = min(plain, key=lambda r: r["wall_time_s"])
+    b, size = min(recorded, key=lambda r: r[0]["wall_time_s"])
     print(f"episode: {a['status']}, {a['sim_time_s']:.2f} s simulated in {a['wall_time_s']:.2f} s"
-          f" wall: real-time factor {a['sim_time_s'] / a['wall_time_s']:.1f}")
+          f" wall: real-time factor {a['sim_time_s'] / a['wall_time_s']:.1f} (best of {pairs})")
     print(f"executive overhead (ticking + blackboard): {a['tick_wall_time_s']:.3f} s = "
           f"{100 * a['tick_wall_time_s'] / a['wall_time_s']:.1f}% of the episode")
     ratio = b["wall_time_s"] / a["wall_time_s"]
-    print(f"with --record: {b['wall_time_s']:.2f} s wall = {ratio:.2f} x without; "
-          f"{size / 1e6:.2f} MB, {size / 1e6 / b['sim_time_s']:.2f} MB per sim second")
+    print(f"with --record: {b['wall_time_s']:.2f} s wall = {ratio:.2f} x without (best of "
+          f"{pairs} each); {size / 1e6:.2f} MB, {size / 1e6 / b['sim_time_s']:.2f} MB per sim s")
     _bench_ik()
 
 
