@@ -61,6 +61,7 @@ from py_trees.common import Status
 from placing_bt import blackboard
 from placing_bt.behaviours.base import PortedBehaviour, node_path
 from placing_bt.behaviours.control import ControlDecorator
+from placing_bt.trees import Problem
 from placing_bt.trial import BadInput
 
 REPO = Path(__file__).resolve().parents[1]
@@ -78,14 +79,8 @@ FINAL_STATUSES = ("SUCCESS", "FAILURE", "INTERRUPTED")
 
 
 # ============================================================================ errors
-@dataclass(frozen=True)
-class PlanProblem:
-    file: str
-    line: int
-    message: str
-
-    def __str__(self) -> str:
-        return f"{self.file}:{self.line}: {self.message}"
+# One "file:line: message" problem: the same record as a tree file's problems.
+PlanProblem = Problem
 
 
 class PlanError(BadInput):
