@@ -15,6 +15,10 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 
+class BadInput(ValueError):
+    """A command cannot start: the message names what is wrong and where (exit 2)."""
+
+
 @dataclass(frozen=True)
 class Problem:
     """One problem in an input file: ``str()`` is ``file:line: message``."""

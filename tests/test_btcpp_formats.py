@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
+from placing_bt.commands.trial import palette as trial_palette
 from placing_bt.palette import groot_model_xml
 from placing_bt.trees import TreeError, load_tree
-from placing_bt.trial import palette as trial_palette
 
 
 def write(tmp_path: Path, text: str) -> Path:

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from placing_bt.cli import main
-from placing_bt.evaluation.campaign import LOCK_FILE, folder_lock
+from placing_bt.commands.cli import main
+from placing_bt.commands.evaluation.campaign import LOCK_FILE, folder_lock
 
 SMOKE_ARGS = ["--objects", "cylinder", "--methods", "oracle", "--arm-poses", "1",
               "--in-hand-angles", "-40", "15", "40", "--seed", "3", "--quiet"]

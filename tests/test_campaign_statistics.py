@@ -11,7 +11,7 @@ import statistics
 
 import pytest
 
-from placing_bt.evaluation import (
+from placing_bt.commands.evaluation import (
     COLUMNS,
     Cell,
     average_stats,
@@ -169,7 +169,7 @@ def test_an_average_without_any_error_has_none() -> None:
 
 
 def test_summary_tables_carry_their_titles() -> None:
-    from placing_bt.evaluation import TABLES
+    from placing_bt.commands.evaluation import TABLES
 
     tables = summarize([Cell(2, "pringles", "pca")], [row("pringles", "pca", success=True)])
     assert tables["2"]["title"] == TABLES[2].title

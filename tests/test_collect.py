@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from placing_bt.cli import main
+from placing_bt.commands.cli import main
 from placing_bt.estimation.dataset import read_dataset
 from sim_world.collect import CollectionPlan, collect
 

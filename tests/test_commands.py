@@ -14,7 +14,7 @@ import pytest
 from lxml import etree
 from test_placenet import synthetic_dataset
 
-from placing_bt.cli import main
+from placing_bt.commands.cli import main
 from placing_bt.estimation.dataset import write_dataset
 from placing_bt.estimation.placenet import load_placenet
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from placing_bt.cli import main
+from placing_bt.commands.cli import main
 from placing_bt.estimation import default_weights, make_estimator
 
 TREES = Path(__file__).resolve().parents[1] / "trees"

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from placing_bt.cli import main
-from placing_bt.evaluation import (
+from placing_bt.commands.cli import main
+from placing_bt.commands.evaluation import (
     COLUMNS,
     DEFAULT_IN_HAND_DEG,
     WALL_COLUMNS,
@@ -160,7 +160,7 @@ def test_resume_after_a_stop_gives_the_uninterrupted_csv(smoke: Path, tmp_path: 
 
 def test_ctrl_c_then_resume_gives_the_uninterrupted_csv(smoke: Path, tmp_path: Path) -> None:
     """Ctrl-C reaches the whole process group, workers included, as from a terminal."""
-    command = [sys.executable, "-m", "placing_bt.cli", "evaluate", *SMOKE_ARGS,
+    command = [sys.executable, "-m", "placing_bt.commands.cli", "evaluate", *SMOKE_ARGS,
                "--workers", "1", "--quiet", "--out", str(tmp_path)]
     process = subprocess.Popen(command, env={**os.environ, "PYTHONPATH": str(REPO)},
                                start_new_session=True, stdout=subprocess.DEVNULL,

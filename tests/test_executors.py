@@ -15,9 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from placing_bt.cli import main
-from placing_bt.estimation.dataset import read_dataset
-from placing_bt.evaluation import (
+from placing_bt.commands.cli import main
+from placing_bt.commands.evaluation import (
     WALL_COLUMNS,
     CampaignConfig,
     plan_cells,
@@ -26,6 +25,7 @@ from placing_bt.evaluation import (
     run_campaign,
     task_id,
 )
+from placing_bt.estimation.dataset import read_dataset
 from placing_bt.executors import Finished, Task, WorkerSetup
 from placing_bt.executors.pool import _pid_after
 

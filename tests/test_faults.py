@@ -18,7 +18,8 @@ import pytest
 from py_trees.behaviour import Behaviour
 
 from placing_bt import faults
-from placing_bt.cli import main
+from placing_bt.commands import fault_suite
+from placing_bt.commands.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 SUITE = ROOT / "tests" / "faults"
@@ -33,7 +34,7 @@ _OUTCOMES: dict[Path, faults.Outcome] = {}
 def outcome_of(path: Path) -> faults.Outcome:
     """The plan's outcome, run once per session (the world is real: ~1 s per plan)."""
     if path not in _OUTCOMES:
-        _OUTCOMES[path] = faults.run_plan(faults.load_plan(path))
+        _OUTCOMES[path] = fault_suite.run_plan(faults.load_plan(path))
     return _OUTCOMES[path]
 
 
@@ -60,7 +61,7 @@ def test_the_suite_has_the_readmes_40_plans_covering_every_phase() -> None:
 
 
 def test_every_fault_fails_safely() -> None:
-    numbers = faults.SuiteReport([outcome_of(path) for path in PLANS]).numbers()
+    numbers = fault_suite.SuiteReport([outcome_of(path) for path in PLANS]).numbers()
     assert numbers["survived"] == numbers["faults_tried"] == len(PLANS), numbers
     assert numbers["dropped_from_height"] == 0 and numbers["exceptions_escaped"] == 0, numbers
 
@@ -95,14 +96,14 @@ status = "SUCCESS"
 
 def test_the_watch_sees_the_plain_skill_drop_what_the_recovery_places(tmp_path: Path) -> None:
     plan = faults.load_plan(write_plan(tmp_path, _DRIFT))
-    plain = faults.run_plan(plan, tree=PLAIN)
+    plain = fault_suite.run_plan(plan, tree=PLAIN)
     # The plain skill takes the drift for contact and opens in the air. The object still lands
     # upright, but a release that high is a drop: the watch and CheckPlacement both say so.
     assert plain.status == "FAILURE" and plain.safety["dropped_from_height"], plain.report()
     assert "object dropped: released" in plain.failure_reason
     assert plain.safety["release"]["height_m"] > 0.01
     assert not plain.safe and "above the table" in plain.safety["grip_detail"]
-    recovering = faults.run_plan(plan, tree=SAFE)
+    recovering = fault_suite.run_plan(plan, tree=SAFE)
     assert recovering.passed and not recovering.safety["dropped_from_height"], (
         recovering.report())
 
@@ -126,7 +127,7 @@ def test_an_exception_raised_above_every_guard_is_reported(tmp_path: Path,
     # the tree and reports ERROR with the exception; the result is valid. Caught is not
     # handled: no_exception fails, as for an exception that escaped.
     path = write_plan(tmp_path, '[[fault]]\ntarget = "trial"\ntick = 300\ninject = "escape"\n')
-    outcome = faults.run_plan(faults.load_plan(path), tree=PLAIN, out_dir=tmp_path / "out")
+    outcome = fault_suite.run_plan(faults.load_plan(path), tree=PLAIN, out_dir=tmp_path / "out")
     assert outcome.status == "ERROR" and "a bug in a composite" in outcome.exception
     assert "a bug in a composite" in outcome.failure_reason
     checks = {check.what: check.passed for check in outcome.checks}

@@ -32,11 +32,11 @@ from placing_bt.behaviours.base import Literal, Reference, node_path
 from placing_bt.behaviours.descend import DescendUntilContact
 from placing_bt.behaviours.estimate import EstimatePlacingNormal
 from placing_bt.behaviours.move import MoveAbove
+from placing_bt.commands.trial import Trial, TrialSpec, load, palette, run_trial
 from placing_bt.kinematics import rotation_angle
 from placing_bt.recording import verify_recording
 from placing_bt.runner import Runner, RunResult
 from placing_bt.trees import LoadedTree, load_tree
-from placing_bt.trial import Trial, TrialSpec, load, palette, run_trial
 from sim_world.behaviours import SimHandover, SpotIsFree
 from sim_world.world import SimWorld
 

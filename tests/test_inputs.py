@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from placing_bt.cli import main
+from placing_bt.commands.cli import main
 
 TREES = Path(__file__).resolve().parents[1] / "trees"
 CYLINDER = str(TREES / "place_cylinder.xml")
@@ -63,7 +63,7 @@ def test_out_of_range_port_exits_2_at_load(tmp_path: Path, capsys: pytest.Captur
 
 
 def test_in_range_values_still_load() -> None:
-    from placing_bt.trial import TrialSpec, load
+    from placing_bt.commands.trial import TrialSpec, load
 
     loaded = load(TrialSpec(tree=Path(CYLINDER), ports={"threshold": "0.003", "speed": "0.07",
                                                         "arm_pose": "4", "in_hand_deg": "-75",
@@ -178,7 +178,7 @@ def test_tree_file_over_the_size_cap_is_refused(tmp_path: Path,
 def test_16000_unnamed_siblings_load_with_unique_names(tmp_path: Path) -> None:
     """The worst case of the sibling naming (it was quadratic): 16,000 nodes, one parent.
     An explicit name that looks like a generated one is kept and skipped by the numbering."""
-    from placing_bt.bench import generated_tree_xml
+    from placing_bt.commands.bench import generated_tree_xml
     from placing_bt.trees import load_tree
 
     text = generated_tree_xml(16_000).replace("<AlwaysSuccess/>",
@@ -238,7 +238,7 @@ def test_include_from_a_tree_path_folder_loads(tmp_path: Path) -> None:
 
 def test_shipped_library_includes_still_load() -> None:
     """trees/household/lib/place_at.xml includes ../../lib/place.xml: the shipped folder."""
-    from placing_bt.trial import TrialSpec, load
+    from placing_bt.commands.trial import TrialSpec, load
 
     assert load(TrialSpec(tree=TREES / "household" / "tidy_table.xml")).tree_id
 

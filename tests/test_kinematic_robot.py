@@ -20,9 +20,10 @@ from pathlib import Path
 import pytest
 
 from placing_bt import faults
-from placing_bt.cli import main
+from placing_bt.commands import fault_suite
+from placing_bt.commands.cli import main
+from placing_bt.commands.trial import TrialSpec, run_trial
 from placing_bt.recording import verify_recording
-from placing_bt.trial import TrialSpec, run_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 HERE = ROOT / "tests" / "kinematic"
@@ -72,7 +73,7 @@ def test_place_runs_end_to_end_and_records(kinematic: None, tmp_path: Path) -> N
 
 
 def test_a_sensor_fault_plan_runs_on_it(kinematic: None, tmp_path: Path) -> None:
-    outcome = faults.run_plan(faults.load_plan(NAN_PLAN), tree=TREE, out_dir=tmp_path,
+    outcome = fault_suite.run_plan(faults.load_plan(NAN_PLAN), tree=TREE, out_dir=tmp_path,
                               robot="kinematic")
     assert outcome.passed, outcome.report()
     assert any("tactile_nan" in line and "the robot" in line for line in outcome.fault_log)
@@ -103,11 +104,12 @@ _ISOLATED = textwrap.dedent("""
     sys.meta_path.insert(0, Blocker())
     import placing_bt.ports, placing_bt.trees, placing_bt.palette, placing_bt.behaviours
     import placing_bt.runner, placing_bt.estimation, placing_bt.recording, placing_bt.faults
-    import placing_bt.trial, placing_bt.backends, placing_bt.robot, placing_bt.scene
+    import placing_bt.commands.trial, placing_bt.backends, placing_bt.robot, placing_bt.scene
     from pathlib import Path
     from placing_bt import faults
-    outcome = faults.run_plan(faults.load_plan(Path({plan!r})), tree=Path({tree!r}),
-                              out_dir=Path({out!r}), robot="kinematic")
+    from placing_bt.commands import fault_suite
+    outcome = fault_suite.run_plan(faults.load_plan(Path({plan!r})), tree=Path({tree!r}),
+                                   out_dir=Path({out!r}), robot="kinematic")
     loaded = sorted(name for name in sys.modules if name.split(".")[0] in {blocked!r})
     print(json.dumps({{"passed": outcome.passed, "report": outcome.report(),
                        "loaded": loaded}}))

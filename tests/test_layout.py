@@ -1,10 +1,11 @@
 """The import arrows, read from the source: commands -> executive core -> Robot protocol.
 
-No module of the executive core imports ``sim_world`` or ``pybullet`` (not even inside a
-function), and no two modules of the project import each other. The application commands
-that drive the simulator on purpose (the CLI, the benchmarks, the evaluation campaign) are the
-only ones allowed to name it. ``tests/test_kinematic_robot.py`` checks the same at run time,
-with both made unimportable.
+The application commands live in ``placing_bt.commands``; nothing below them (the executive
+core, the protocol, ``sim_world``) imports them. No module of the executive core imports
+``sim_world`` or ``pybullet`` (not even inside a function), and no two modules of the project
+import each other. The commands that drive the simulator on purpose (the CLI, the benchmarks,
+the evaluation campaign) are the only ones allowed to name it.
+``tests/test_kinematic_robot.py`` checks the same at run time, with both made unimportable.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-COMMANDS = ("placing_bt.cli", "placing_bt.bench", "placing_bt.evaluation")
+COMMANDS = ("placing_bt.commands",)
 SIMULATOR = ("sim_world", "pybullet", "pybullet_data", "pybullet_utils")
 # Cycles that exist and are waiting for their owner to split them (each one named here is a
 # debt, not a licence: the test fails on any other).
@@ -56,6 +57,25 @@ def test_the_core_never_imports_the_simulator() -> None:
         if sim:
             offenders[module] = sim
     assert offenders == {}
+
+
+def test_nothing_below_the_commands_imports_them() -> None:
+    offenders = {}
+    for module, path in _modules().items():
+        if _is_command(module):
+            continue
+        named = sorted(name for name in _imports(path) if _is_command(name))
+        if named:
+            offenders[module] = named
+    assert offenders == {}
+
+
+def test_every_command_module_lives_in_the_commands_package() -> None:
+    """A module that builds an argparse sub-command is an application command."""
+    stray = sorted(module for module, path in _modules().items()
+                   if module.startswith("placing_bt") and not _is_command(module)
+                   and ".add_parser(" in path.read_text())
+    assert stray == []
 
 
 def test_no_two_modules_import_each_other() -> None:

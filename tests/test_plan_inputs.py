@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from placing_bt.cli import main
+from placing_bt.commands.cli import main
 from placing_bt.faults import PlanError, load_plan
 
 TREES = Path(__file__).resolve().parents[1] / "trees"
@@ -78,9 +78,9 @@ def test_inject_json_over_the_plan_is_refused(tmp_path: Path,
 def test_an_exception_the_runner_caught_fails_no_exception(tmp_path: Path) -> None:
     """The physics raising under the runner (as 1e308 N s did: a zero-norm quaternion) is
     caught by the runner, status ERROR: the safety check must count it as one that escaped."""
+    from placing_bt.commands.fault_suite import _run
+    from placing_bt.commands.trial import TrialSpec
     from placing_bt.faults.injector import Injector
-    from placing_bt.faults.suite import _run
-    from placing_bt.trial import TrialSpec
 
     plan = load_plan(plan_file(tmp_path, '[[fault]]\ntarget = "descend_until_contact"\n'
                                          'inject = "torso_stall"\n\n[expect]\n'

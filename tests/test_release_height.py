@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from placing_bt.cli import main
+from placing_bt.commands.cli import main
 
 TREES = Path(__file__).resolve().parents[1] / "trees"
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from placing_bt.cli import main as cli_main
+from placing_bt.commands.cli import main as cli_main
 from sim_world import calibration
 from sim_world.myrmex import MyrmexConfig, MyrmexPads, PadState, winkler_compression
 from sim_world.sensor_profiles import PROFILES, UnknownProfile, sensor_profile
@@ -189,13 +189,13 @@ def test_run_json_names_the_profile(tmp_path: Path) -> None:
 
 
 def test_a_campaign_folder_keeps_its_profile(tmp_path: Path) -> None:
-    from placing_bt.evaluation.protocol import (
+    from placing_bt.commands.evaluation.protocol import (
         CampaignConfig,
         CampaignError,
         plan_cells,
         plan_trials,
     )
-    from placing_bt.evaluation.storage import COLUMNS, check_manifest
+    from placing_bt.commands.evaluation.storage import COLUMNS, check_manifest
 
     assert COLUMNS[-1] == "sensor"
     config = CampaignConfig(tables=(1,), objects=("cuboid",), methods=("pca",), arm_poses=1,

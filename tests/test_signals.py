@@ -98,7 +98,7 @@ def test_sigkill_leaves_no_truncated_file_under_the_users_name(tmp_path: Path) -
 
 
 def test_an_escaped_exception_still_leaves_a_whole_recording(tmp_path: Path) -> None:
-    from placing_bt.trial import TrialSpec, run_trial
+    from placing_bt.commands.trial import TrialSpec, run_trial
 
     def broken_hook(loaded, world, runner) -> None:
         raise RuntimeError("hook failed")

@@ -20,7 +20,7 @@ ANGLES = (-45.0, -15.0, 15.0, 45.0)
 
 
 def trial(spec: tuple[str, int, float]) -> dict:
-    from placing_bt.cli import main
+    from placing_bt.commands.cli import main
 
     name, pose, angle = spec
     with tempfile.TemporaryDirectory() as folder:

@@ -47,8 +47,9 @@ grammar), ``globs`` (node-path globs), ``registry`` (Param, Injection, the regis
 ``behaviour`` (the behaviour-level injections), ``proxy`` (FaultyRobot), ``sensor`` and
 ``actuator`` (their injections), ``safety`` (SafetyWatch), ``plan`` (a plan as data),
 ``reader`` (the TOML reader), ``injector`` (probes and the Injector), ``checks`` (Outcome
-and the checks), ``node_coverage``, ``suite`` (run a plan, run the suite) and ``cli``
-(``placing-bt inject``). This package re-exports what the rest of the project uses.
+and the checks) and ``node_coverage``. Running a plan end to end and the fault suite are an
+application (``placing_bt.commands.fault_suite``; ``placing-bt inject`` is
+``placing_bt.commands.inject``). This package re-exports what the rest of the project uses.
 """
 
 from __future__ import annotations
@@ -56,7 +57,6 @@ from __future__ import annotations
 from placing_bt.faults import actuator, sensor  # noqa: F401 - register their injections
 from placing_bt.faults.behaviour import BehaviourFault, Delay, ForceStatus, IKNoSolution, Raise
 from placing_bt.faults.checks import Check, Outcome, check_expectation, check_safety
-from placing_bt.faults.cli import add_subcommand, cmd_inject
 from placing_bt.faults.conditions import Condition, lookup, parse_condition
 from placing_bt.faults.errors import InjectedFault, PlanError, PlanProblem
 from placing_bt.faults.globs import NodeGlob
@@ -88,17 +88,14 @@ from placing_bt.faults.registry import (
     register_injection,
 )
 from placing_bt.faults.safety import SafetyWatch
-from placing_bt.faults.suite import REPO, SUITE, SuiteReport, run_plan, run_suite, suite_plans
 
 __all__ = [
-    "FAULT_LOG_KEY", "FINAL_STATUSES", "REPO", "REQUIRED", "SAFETY_CONDITIONS", "STATUSES",
-    "SUITE", "BehaviourFault", "Check", "Condition", "CoverageNode", "Delay", "Expectation",
+    "FAULT_LOG_KEY", "FINAL_STATUSES", "REQUIRED", "SAFETY_CONDITIONS", "STATUSES",
+    "BehaviourFault", "Check", "Condition", "CoverageNode", "Delay", "Expectation",
     "FaultSpec", "FaultyRobot", "ForceStatus", "IKNoSolution", "InjectedFault", "Injection",
     "Injector",
     "NodeGlob", "NodeRecord", "Outcome", "Param", "Plan", "PlanError", "PlanProblem", "Raise",
-    "SafetyWatch",
-    "SuiteReport", "Trigger", "WorldFault", "add_subcommand", "check_expectation",
-    "check_safety", "cmd_inject", "coverage", "coverage_json", "coverage_summary",
-    "coverage_text", "injections", "load_plan", "lookup", "parse_condition", "plan_hook",
-    "register_injection", "run_plan", "run_suite", "suite_plans",
+    "SafetyWatch", "Trigger", "WorldFault", "check_expectation", "check_safety", "coverage",
+    "coverage_json", "coverage_summary", "coverage_text", "injections", "load_plan", "lookup",
+    "parse_condition", "plan_hook", "register_injection",
 ]

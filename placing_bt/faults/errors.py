@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 
-from placing_bt.diagnostics import Problem, did_you_mean
-from placing_bt.trial import BadInput
+from placing_bt.diagnostics import BadInput, Problem, did_you_mean
 
 # One "file:line: message" problem: the same record as a tree file's problems.
 PlanProblem = Problem

@@ -8,7 +8,9 @@ from pathlib import Path
 from typing import Any
 
 from placing_bt.faults.checks import Outcome
-from placing_bt.faults.suite import REPO
+
+# Tree files are shown relative to the working folder or, failing that, to this checkout.
+REPO = Path(__file__).resolve().parents[2]
 
 
 @dataclass

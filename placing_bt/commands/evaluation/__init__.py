@@ -34,35 +34,35 @@ resume), ``stats``, ``tables``, ``plots``, ``reports`` and ``cli``
 
 from __future__ import annotations
 
-from placing_bt.evaluation.campaign import (
+from placing_bt.commands.evaluation.campaign import (
     Outcome,
     run_campaign,
 )
-from placing_bt.evaluation.cli import (
+from placing_bt.commands.evaluation.cli import (
     add_subcommand,
     cmd_evaluate,
     config_from_args,
 )
-from placing_bt.evaluation.paper import (
+from placing_bt.commands.evaluation.paper import (
     METHOD_LABELS,
     OBJECT_LABELS,
     PAPER,
     PaperCell,
 )
-from placing_bt.evaluation.plots import (
+from placing_bt.commands.evaluation.plots import (
     write_plots,
 )
-from placing_bt.evaluation.pool import (
+from placing_bt.commands.evaluation.pool import (
     abandoned_row,
     default_workers,
     run_one,
     task_id,
     worker_setup,
 )
-from placing_bt.evaluation.preflight import (
+from placing_bt.commands.evaluation.preflight import (
     preflight,
 )
-from placing_bt.evaluation.protocol import (
+from placing_bt.commands.evaluation.protocol import (
     DEFAULT_ARM_POSES,
     DEFAULT_IN_HAND_DEG,
     HOUSEHOLD_OBJECTS,
@@ -84,16 +84,16 @@ from placing_bt.evaluation.protocol import (
     table_of,
     trial_seed,
 )
-from placing_bt.evaluation.reports import (
+from placing_bt.commands.evaluation.reports import (
     write_reports,
 )
-from placing_bt.evaluation.stats import (
+from placing_bt.commands.evaluation.stats import (
     average_stats,
     cell_stats,
     summarize,
     wilson_interval,
 )
-from placing_bt.evaluation.storage import (
+from placing_bt.commands.evaluation.storage import (
     COLUMNS,
     KEY_COLUMNS,
     WALL_COLUMNS,
@@ -104,7 +104,7 @@ from placing_bt.evaluation.storage import (
     read_rows,
     write_rows,
 )
-from placing_bt.evaluation.tables import (
+from placing_bt.commands.evaluation.tables import (
     format_error,
     format_success,
     render_comparison_table,

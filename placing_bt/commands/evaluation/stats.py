@@ -10,8 +10,8 @@ from collections import Counter
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from placing_bt.evaluation.protocol import TABLES, Z_95, Cell
-from placing_bt.evaluation.storage import Row
+from placing_bt.commands.evaluation.protocol import TABLES, Z_95, Cell
+from placing_bt.commands.evaluation.storage import Row
 
 
 def wilson_interval(successes: int, n: int, *, z: float = Z_95) -> tuple[float, float]:

@@ -12,11 +12,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from placing_bt.evaluation.pool import _execute, worker_setup
-from placing_bt.evaluation.preflight import preflight
-from placing_bt.evaluation.protocol import CampaignConfig, CampaignError, plan_cells, plan_trials
-from placing_bt.evaluation.reports import _git_revision, write_reports
-from placing_bt.evaluation.storage import (
+from placing_bt.commands.evaluation.pool import _execute, worker_setup
+from placing_bt.commands.evaluation.preflight import preflight
+from placing_bt.commands.evaluation.protocol import (
+    CampaignConfig,
+    CampaignError,
+    plan_cells,
+    plan_trials,
+)
+from placing_bt.commands.evaluation.reports import _git_revision, write_reports
+from placing_bt.commands.evaluation.storage import (
     KEY_COLUMNS,
     check_manifest,
     order_rows,

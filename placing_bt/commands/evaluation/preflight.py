@@ -6,8 +6,8 @@ import hashlib
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
+from placing_bt.commands.evaluation.protocol import CampaignConfig, CampaignError, Cell, format_deg
 from placing_bt.estimation import DEFAULT_SENSOR
-from placing_bt.evaluation.protocol import CampaignConfig, CampaignError, Cell, format_deg
 
 
 def preflight(config: CampaignConfig, cells: Sequence[Cell]) -> dict[str, dict[str, str]]:

@@ -27,14 +27,15 @@ import argparse  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from placing_bt import backends, evaluation, faults, inputs  # noqa: E402
-from placing_bt.estimation import train_cli  # noqa: E402
+from placing_bt import backends, faults, inputs  # noqa: E402
+from placing_bt.commands import evaluation, inject, train  # noqa: E402
+from placing_bt.diagnostics import BadInput  # noqa: E402
 
 EXIT_SUCCESS, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 
 
 def _palette(robot: str = backends.DEFAULT) -> dict[str, type]:
-    from placing_bt.trial import palette
+    from placing_bt.commands.trial import palette
 
     return palette(robot)
 
@@ -58,7 +59,7 @@ def parse_sets(items: Sequence[str]) -> tuple[dict[str, str], dict[str, dict[str
 def cmd_run(args: argparse.Namespace) -> int:
     import py_trees
 
-    from placing_bt.trial import BadInput, TrialSpec, interrupted_trial, run_trial
+    from placing_bt.commands.trial import TrialSpec, interrupted_trial, run_trial
 
     spec: TrialSpec | None = None
     try:
@@ -108,7 +109,6 @@ def _summary(result: object) -> str:
 
 def cmd_nodes(args: argparse.Namespace) -> int:
     from placing_bt.palette import describe_palette, groot_model_xml
-    from placing_bt.trial import BadInput
 
     try:
         palette = _palette(args.robot)
@@ -135,7 +135,7 @@ def cmd_nodes(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from placing_bt import bench
+    from placing_bt.commands import bench
 
     if args.seconds <= 0 or args.pairs < 1:
         print(f"placing-bt bench: --seconds must be > 0 and --pairs >= 1, got {args.seconds} "
@@ -185,11 +185,11 @@ def build_parser() -> argparse.ArgumentParser:
                        help="trees: also time the tree loader of this git revision")
     bench.set_defaults(func=cmd_bench)
     # Feature commands register themselves here, one line each: module.add_subcommand(sub)
-    faults.add_subcommand(sub)
+    inject.add_subcommand(sub)
     _add_simulator_commands(sub)
     evaluation.add_subcommand(sub)
-    train_cli.add_subcommand(sub)
-    train_cli.add_score_subcommand(sub)
+    train.add_subcommand(sub)
+    train.add_score_subcommand(sub)
     return parser
 
 

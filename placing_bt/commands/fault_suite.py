@@ -10,13 +10,12 @@ from typing import Any
 
 from placing_bt import inputs
 from placing_bt.backends import DEFAULT as DEFAULT_ROBOT
-from placing_bt.diagnostics import describe_exception
+from placing_bt.diagnostics import BadInput, describe_exception
 from placing_bt.faults.checks import Outcome, check_expectation, check_safety
 from placing_bt.faults.errors import PlanError, PlanProblem
 from placing_bt.faults.injector import Injector
 from placing_bt.faults.plan import Plan
 from placing_bt.faults.reader import load_plan
-from placing_bt.trial import BadInput
 
 REPO = Path(__file__).resolve().parents[2]
 SUITE = REPO / "tests" / "faults"
@@ -28,7 +27,7 @@ def run_plan(plan: Plan, *, tree: Path | None = None, out_dir: Path | None = Non
 
     Bad input (the tree, a port, the plan's node globs) raises BadInput / PlanError.
     """
-    from placing_bt.trial import TrialSpec
+    from placing_bt.commands.trial import TrialSpec
 
     tree = tree or plan.tree
     if tree is None:
@@ -58,7 +57,7 @@ def run_plan(plan: Plan, *, tree: Path | None = None, out_dir: Path | None = Non
 
 def _run(spec: Any, hook: Callable[[Any, Any, Any], None], holder: dict[str, Injector],
          plan: Plan, tree: str, json_path: Path) -> Outcome:
-    from placing_bt.trial import run_trial
+    from placing_bt.commands.trial import run_trial
 
     result, escaped = None, None
     try:

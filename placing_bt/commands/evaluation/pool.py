@@ -14,8 +14,8 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Protocol
 
-from placing_bt.evaluation.protocol import TREE, TrialKey, format_deg
-from placing_bt.evaluation.storage import COLUMNS, Row, RowAppender
+from placing_bt.commands.evaluation.protocol import TREE, TrialKey, format_deg
+from placing_bt.commands.evaluation.storage import COLUMNS, Row, RowAppender
 from placing_bt.executors import (
     Abandoned,
     Executor,
@@ -41,7 +41,7 @@ def _init_worker(log_path: str | None, uses_torch: bool) -> None:
         os.dup2(log, 1)
         os.dup2(log, 2)
         os.close(log)
-    import placing_bt.trial  # noqa: F401 - import once per worker, reused by every trial
+    import placing_bt.commands.trial  # noqa: F401 - import once per worker, reused by every trial
     import sim_world.world  # noqa: F401
 
     if uses_torch:
@@ -72,7 +72,7 @@ def abandoned_row(key: TrialKey, *, attempts: int, reason: str) -> Row:
 
 def run_one(key: TrialKey) -> Row | None:
     """Run one trial through the real tree file; its CSV row (None if it was interrupted)."""
-    from placing_bt.trial import TrialSpec, run_trial
+    from placing_bt.commands.trial import TrialSpec, run_trial
 
     ports = {"object": key.object, "method": key.method, "arm_pose": str(key.arm_pose),
              "in_hand_deg": format_deg(key.in_hand_deg), "seed": str(key.seed),

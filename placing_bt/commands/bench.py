@@ -12,7 +12,7 @@ trees:   loading a generated 16,000-node tree file (unnamed siblings, the loader
          of git revision REV (e.g. ``main``), in the same run.
          Then trees/lib/place_safe.xml with the script language and pre/post conditions
          against the same loader without them.
-campaign: trials per minute on the pool vs on Ray (``placing_bt.bench_campaign``).
+campaign: trials per minute on the pool vs on Ray (``placing_bt.commands.bench_campaign``).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _world(obj: str = "cylinder", **config_changes: object):
@@ -143,7 +143,7 @@ def _placing_motion_rtf(world, seconds: float) -> float:
 def bench_episode(pairs: int = 3) -> None:
     import json
 
-    from placing_bt.trial import TrialSpec, run_trial
+    from placing_bt.commands.trial import TrialSpec, run_trial
 
     tree = REPO / "trees" / "place_cylinder.xml"
 
@@ -271,8 +271,8 @@ def _bare_nodes(count: int) -> list:
 def bench_trees(*, nodes: int = 16_000, against: str | None = None) -> None:
     from lxml import etree
 
+    from placing_bt.commands.trial import palette
     from placing_bt.trees import load_tree
-    from placing_bt.trial import palette
 
     nodes_palette = palette()
     with tempfile.TemporaryDirectory() as name:
@@ -334,7 +334,7 @@ def bench_tree_scripting(loads: int = 150) -> None:
 def main(what: str, *, seconds: float = 10.0, pairs: int = 3,
          against: str | None = None) -> int:
     if what == "campaign":
-        from placing_bt.bench_campaign import bench_campaign
+        from placing_bt.commands.bench_campaign import bench_campaign
 
         return bench_campaign()
     if what == "world":

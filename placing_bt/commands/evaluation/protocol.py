@@ -9,7 +9,7 @@ from pathlib import Path
 
 from placing_bt.estimation import DEFAULT_SENSOR
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 TREE = REPO / "trees" / "place_object.xml"
 TREE_FILES = (TREE, REPO / "trees" / "lib" / "place.xml")
 

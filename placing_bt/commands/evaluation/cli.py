@@ -8,9 +8,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from placing_bt import inputs
-from placing_bt.estimation import DEFAULT_SENSOR
-from placing_bt.evaluation.campaign import run_campaign
-from placing_bt.evaluation.protocol import (
+from placing_bt.commands.evaluation.campaign import run_campaign
+from placing_bt.commands.evaluation.protocol import (
     DEFAULT_ARM_POSES,
     DEFAULT_IN_HAND_DEG,
     EXIT_BAD_INPUT,
@@ -21,6 +20,7 @@ from placing_bt.evaluation.protocol import (
     CampaignError,
     format_deg,
 )
+from placing_bt.estimation import DEFAULT_SENSOR
 from placing_bt.executors import (
     WORKERS_RANGE,
     ExecutorError,
@@ -114,6 +114,6 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def _campaign_doc() -> str | None:
     """The package's docstring (the protocol and the files written) is the command's help."""
-    import placing_bt.evaluation
+    import placing_bt.commands.evaluation
 
-    return placing_bt.evaluation.__doc__
+    return placing_bt.commands.evaluation.__doc__

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from placing_bt.evaluation.paper import METHOD_LABELS, OBJECT_LABELS, PAPER
+from placing_bt.commands.evaluation.paper import METHOD_LABELS, OBJECT_LABELS, PAPER
 
 
 def _percent(rate: float) -> str:

@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from placing_bt.evaluation import (
+from placing_bt.commands.evaluation import (
     WALL_COLUMNS,
     CampaignConfig,
     plan_cells,

@@ -18,13 +18,10 @@ from pathlib import Path
 import py_trees
 
 from placing_bt import backends, blackboard, interrupts
+from placing_bt.diagnostics import BadInput
 from placing_bt.estimation import DEFAULT_SENSOR, EstimatorError, default_weights
 from placing_bt.runner import Runner, RunResult
 from placing_bt.trees import LoadedTree, TreeError, load_tree
-
-
-class BadInput(ValueError):
-    """The trial cannot start: the message names what is wrong and where."""
 
 
 @dataclass

@@ -10,11 +10,11 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from placing_bt.evaluation.plots import write_plots
-from placing_bt.evaluation.protocol import REPO, TREE, CampaignConfig, Cell
-from placing_bt.evaluation.stats import summarize
-from placing_bt.evaluation.storage import Row
-from placing_bt.evaluation.tables import render_comparison_table, render_table
+from placing_bt.commands.evaluation.plots import write_plots
+from placing_bt.commands.evaluation.protocol import REPO, TREE, CampaignConfig, Cell
+from placing_bt.commands.evaluation.stats import summarize
+from placing_bt.commands.evaluation.storage import Row
+from placing_bt.commands.evaluation.tables import render_comparison_table, render_table
 
 
 def write_reports(*, out: Path, config: CampaignConfig, cells: Sequence[Cell],

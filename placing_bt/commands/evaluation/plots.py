@@ -7,9 +7,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from placing_bt.evaluation.paper import METHOD_LABELS, OBJECT_LABELS
-from placing_bt.evaluation.stats import _mean_std
-from placing_bt.evaluation.storage import Row
+from placing_bt.commands.evaluation.paper import METHOD_LABELS, OBJECT_LABELS
+from placing_bt.commands.evaluation.stats import _mean_std
+from placing_bt.commands.evaluation.storage import Row
 
 
 def write_plots(*, out: Path, tables: Mapping[str, Any], rows: Sequence[Row],

@@ -10,16 +10,16 @@ from typing import Any
 
 from placing_bt import inputs
 from placing_bt.backends import add_robot_option
+from placing_bt.commands.fault_suite import SUITE, run_plan, run_suite, suite_plans
+from placing_bt.diagnostics import BadInput
 from placing_bt.faults.checks import Outcome
 from placing_bt.faults.node_coverage import _shown, coverage, coverage_json, coverage_text
 from placing_bt.faults.reader import load_plan
-from placing_bt.faults.suite import SUITE, run_plan, run_suite, suite_plans
 from placing_bt.interrupts import write_text_atomically
-from placing_bt.trial import BadInput
 
 
 def add_subcommand(sub: Any) -> None:
-    """``placing-bt inject``: registered by placing_bt.cli."""
+    """``placing-bt inject``: registered by placing_bt.commands.cli."""
     parser = sub.add_parser("inject", help="run a tree with a fault plan and check the outcome",
                             description=_INJECT_HELP,
                             formatter_class=argparse.RawDescriptionHelpFormatter)

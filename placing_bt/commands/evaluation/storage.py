@@ -9,9 +9,15 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
+from placing_bt.commands.evaluation.preflight import _sha256
+from placing_bt.commands.evaluation.protocol import (
+    REPO,
+    TREE_FILES,
+    CampaignError,
+    RowKey,
+    TrialKey,
+)
 from placing_bt.estimation import DEFAULT_SENSOR
-from placing_bt.evaluation.preflight import _sha256
-from placing_bt.evaluation.protocol import REPO, TREE_FILES, CampaignError, RowKey, TrialKey
 
 COLUMNS: tuple[str, ...] = ("object", "method", "arm_pose", "in_hand_deg", "repeat", "seed",
                             "success", "angular_error_rad", "failure_reason", "sim_time_s",

@@ -1,0 +1,18 @@
+"""The application commands: what ``placing-bt`` runs, built on the executive core.
+
+The import arrows run one way: commands -> executive core (ports, trees, palette,
+behaviours, runner, estimation, recording, faults) -> the Robot protocol (``robot``,
+``scene``); ``sim_world`` implements the protocol and is reached only through a backend
+(``placing_bt.backends``). Nothing in the core imports this package (``tests/test_layout.py``).
+
+- ``cli``: the ``placing-bt`` entry point (``run``, ``nodes``, ``bench``) and the
+  registration of every other command, one line each;
+- ``trial``: one trial, a tree file run against a fresh robot from a backend, with overrides
+  and a recording (``run``, the campaign's and the fault suite's unit of work);
+- ``inject`` and ``fault_suite``: ``placing-bt inject``, running a fault plan and the suite;
+- ``train``: ``placing-bt train`` and ``placing-bt score``;
+- ``evaluation``: ``placing-bt evaluate``, the paper's campaign (a package);
+- ``bench`` and ``bench_campaign``: ``placing-bt bench``.
+
+``collect`` and ``calibrate`` drive the simulator themselves and live in ``sim_world``.
+"""
