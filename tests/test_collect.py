@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from placing_bt.commands.cli import main
+from placing_bt.commands.collect import CollectionPlan, collect
 from placing_bt.estimation.dataset import read_dataset
-from sim_world.collect import CollectionPlan, collect
 
 
 def test_collection_is_the_same_for_a_seed_whatever_the_workers() -> None:

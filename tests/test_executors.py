@@ -31,8 +31,8 @@ from placing_bt.executors.pool import _pid_after
 
 ray = pytest.importorskip("ray")
 
+from placing_bt.commands.collect import CollectionPlan, CollectTally, collect, collect_shards  # noqa: E402
 from placing_bt.executors.ray_executor import CrashPlan, RayExecutor, init_ray  # noqa: E402
-from sim_world.collect import CollectionPlan, CollectTally, collect, collect_shards  # noqa: E402
 
 SMALL = CampaignConfig(tables=(1,), objects=("cylinder",), methods=("oracle", "pca"),
                        arm_poses=1, in_hand_deg=(-40.0, 15.0), seed=5)
@@ -176,7 +176,7 @@ def test_the_command_line_runs_a_campaign_on_ray(ray_session: None, pool_referen
 
 
 def test_an_exception_in_a_task_is_raised_again_not_retried(ray_session: None) -> None:
-    from sim_world.collect import _work
+    from placing_bt.commands.collect import _work
 
     plan = CollectionPlan(objects=("no_such_object",), samples_per_object=1, seed=0)
     with RayExecutor(workers=1, address=None, setup=WorkerSetup()) as executor:

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from placing_bt.commands import calibrate as calibration
 from placing_bt.commands.cli import main as cli_main
-from sim_world import calibration
 from sim_world.myrmex import MyrmexConfig, MyrmexPads, PadState, winkler_compression
 from sim_world.sensor_profiles import PROFILES, UnknownProfile, sensor_profile
 from sim_world.world import HandoverError, HandoverSpec, SimWorld

@@ -197,11 +197,11 @@ def _add_simulator_commands(sub: argparse._SubParsersAction) -> None:
     """``collect`` and ``calibrate`` drive the simulator themselves: there only when sim_world
     imports."""
     try:
-        from sim_world import calibration, collect
+        from placing_bt.commands import calibrate, collect
     except ImportError:
         return
     collect.add_subcommand(sub)
-    calibration.add_subcommand(sub)
+    calibrate.add_subcommand(sub)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

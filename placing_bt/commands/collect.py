@@ -312,7 +312,7 @@ def _cmd_collect(args: argparse.Namespace) -> int:
     plan = CollectionPlan(objects=objects, samples_per_object=args.samples_per_object,
                           seed=args.seed, angle_range=args.angle_range,
                           offset_range=args.offset_range, sensor=args.sensor)
-    meta = {"seed": args.seed, "created_by": "placing-bt collect (sim_world.collect) v1",
+    meta = {"seed": args.seed, "created_by": "placing-bt collect (placing_bt.commands.collect) v1",
             "angle_range_deg": plan.angle_range, "offset_range_m": plan.offset_range,
             "posture_noise_rad": plan.posture_noise, "settle_s": plan.settle,
             "sensor": plan.sensor}
