@@ -183,6 +183,23 @@ def test_merge(tmp_path: Path) -> None:
         merge_datasets([])
 
 
+def test_a_merge_keeps_the_settings_its_parts_share(tmp_path: Path) -> None:
+    """Shards of one collection merge into a dataset that still names its sensor profile
+    (a model trained on it must not be labelled with another profile)."""
+    settings = {"created_by": "x", "sensor": "realistic", "angle_range_deg": 60.0}
+    write_dataset(tmp_path / "a", make_samples(2, seed=1), {**settings, "seed": 1, "shard": 0})
+    write_dataset(tmp_path / "b", make_samples(2, seed=2), {**settings, "seed": 1, "shard": 1})
+    write_dataset(tmp_path / "c", make_samples(2, seed=3),
+                  {**settings, "seed": 1, "sensor": "ideal", "angle_range_deg": 30.0})
+    a, b, c = (read_dataset(tmp_path / name) for name in "abc")
+    same = merge_datasets([a, b]).meta
+    assert same["sensor"] == "realistic" and same["angle_range_deg"] == 60.0
+    assert "shard" not in same and same["seed"] is None
+    mixed = merge_datasets([a, c]).meta
+    assert mixed["sensor"] == "mixed: ideal, realistic" and "angle_range_deg" not in mixed
+    assert merge_datasets([read_dataset(tmp_path / "a")]).meta["sensor"] == "realistic"
+
+
 def test_subset() -> None:
     from placing_bt.estimation.dataset import Dataset
 

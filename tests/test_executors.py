@@ -204,7 +204,7 @@ def test_a_sharded_ray_collection_is_the_pools_dataset_and_trains(
     plan = CollectionPlan(objects=("cylinder", "cuboid"), samples_per_object=3, seed=8)
     reference = collect(plan, workers=1, progress=False)
     out = tmp_path / "shards"
-    meta = {"seed": 8, "created_by": "test"}
+    meta = {"seed": 8, "created_by": "test", "sensor": plan.sensor}
     make = on_ray()
     try:
         tally = CollectTally()
@@ -226,6 +226,7 @@ def test_a_sharded_ray_collection_is_the_pools_dataset_and_trains(
     np.testing.assert_array_equal(read_dataset(out)["tactile"], reference["tactile"])
     result = train_placenet(out, "tactile", epochs=1, seed=0, progress=False)
     assert result.n_train + result.n_test == 6
+    assert result.card["sensor"] == plan.sensor == "realistic"  # the shards' profile
 
 
 def test_an_incomplete_sharded_collection_is_refused_with_how_to_finish(

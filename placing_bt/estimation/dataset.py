@@ -292,19 +292,37 @@ def read_dataset(directory: str | Path) -> Dataset:
 
 def merge_datasets(datasets: Sequence[Dataset], *, created_by: str = "merge_datasets"
                    ) -> Dataset:
-    """Concatenate datasets (in order). The result's meta records the sources; its "seed" is
-    None because the samples come from several runs (each sample keeps its own seed)."""
+    """Concatenate datasets (in order). The result's meta records the sources and keeps every
+    setting the sources agree on (the sensor profile, the angle range, ...; a ``sensor`` they
+    disagree on becomes ``"mixed: a, b"``); its "seed" is None because the samples come from
+    several runs (each sample keeps its own seed)."""
     if not datasets:
         raise DatasetError("merge_datasets: nothing to merge")
     samples = {name: np.concatenate([d.samples[name] for d in datasets]) for name in FIELDS}
     sources = [{"path": str(d.path) if d.path else None, "count": len(d),
                 "seed": d.meta.get("seed"), "created_by": d.meta.get("created_by")}
                for d in datasets]
-    meta = {"format": FORMAT_TAG, "version": FORMAT_VERSION, "count": len(samples["tactile"]),
+    meta = {**_shared_settings(datasets),
+            "format": FORMAT_TAG, "version": FORMAT_VERSION, "count": len(samples["tactile"]),
             "objects": sorted({str(o) for o in samples["object"]}), "seed": None,
             "created_by": created_by, "conventions": CONVENTIONS, "fields": _fields_json(),
             "sources": sources}
     return Dataset(samples=samples, meta=meta, path=None)
+
+
+# Meta keys that describe one part, not the collection's settings.
+_PER_PART_KEYS = {"format", "version", "count", "objects", "seed", "created_by", "conventions",
+                  "fields", "sources", "shard", "shards", "positions", "lost"}
+
+
+def _shared_settings(datasets: Sequence[Dataset]) -> dict[str, Any]:
+    first, *rest = [d.meta for d in datasets]
+    shared = {key: value for key, value in first.items() if key not in _PER_PART_KEYS
+              and all(key in meta and meta[key] == value for meta in rest)}
+    sensors = sorted({str(meta.get("sensor", "ideal")) for meta in (first, *rest)})
+    if len(sensors) > 1:
+        shared["sensor"] = "mixed: " + ", ".join(sensors)
+    return shared
 
 
 def dataset_meta_for_write(dataset: Dataset) -> dict[str, Any]:
