@@ -181,6 +181,8 @@ def test_every_expectation_kind_is_checked_once() -> None:
     ("a[]", "a[]", True),                               # an empty class is literal text
     ("a[!]", "a[!]", True),                             # so is a negated empty one
     ("a[]", "a", False),
+    ("n[ab]", "nX", False),                             # a class matches its members only
+    ("n[ab]", "n^", False),
 ])
 def test_node_globs(pattern: str, path: str, matches: bool) -> None:
     assert NodeGlob(pattern, 1).matches(path) is matches
