@@ -13,7 +13,6 @@ on the table (the next handover brings a new one), ``put_on_table`` stands scene
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +24,7 @@ from pybullet_utils import bullet_client
 from placing_bt.robot import ARM_JOINTS, TORSO_JOINT, JointLimits, Pose, Robot, TactileFrame
 from placing_bt.scene import TableBox
 from sim_world import tiago
+from sim_world.contact_loads import gripper_wrench, pad_forces
 from sim_world.handover import (  # noqa: F401 - HandoverSpec/HandoverError/MAX_IN_HAND_DEG re-exported
     MAX_IN_HAND_DEG,
     HandoverError,
@@ -378,7 +378,7 @@ class SimWorld:
         states = []
         for link, state in zip(self._pad_links, links, strict=True):
             rotation = np.array(self.bullet.getMatrixFromQuaternion(state[5])).reshape(3, 3)
-            normal, tangential, shear = _pad_forces(contacts, link, self.object_id)
+            normal, tangential, shear = pad_forces(contacts, link, self.object_id)
             edge = tuple((np.asarray(p[5]), p[9]) for p in contacts
                          if p[3] == link and p[2] != self.object_id and p[9] > 0.0)
             states.append(PadState(np.array(state[4]), rotation, normal, tangential, shear,
@@ -386,7 +386,7 @@ class SimWorld:
         return tuple(states)  # type: ignore[return-value]
 
     def _pad_contact_forces(self, link: int) -> tuple[float, np.ndarray, float]:
-        return _pad_forces(self._gripper_contacts(), link, self.object_id)
+        return pad_forces(self._gripper_contacts(), link, self.object_id)
 
     def _distance(self, points: np.ndarray, inward: np.ndarray) -> np.ndarray:
         if self.object_id is None or self.object_spec is None:
@@ -422,17 +422,7 @@ class SimWorld:
         the tool, so that is what is summed here (inertial terms are below 0.1 N at the
         accelerations used). The gripper's own weight is tared away by construction.
         """
-        gripper = self.gripper_pose()
-        force, torque = np.zeros(3), np.zeros(3)
-        if contacts:
-            rows = np.array([[p[9], *p[7], p[10], *p[11], p[12], *p[13], *p[5]]
-                             for p in contacts])
-            # contactNormalOnB points from B (object or table) to A (the gripper).
-            forces = (rows[:, :1] * rows[:, 1:4] + rows[:, 4:5] * rows[:, 5:8]
-                      + rows[:, 8:9] * rows[:, 9:12])
-            force = forces.sum(axis=0)
-            torque = _cross_rows(rows[:, 12:15] - gripper.position, forces).sum(axis=0)
-        wrench = np.concatenate([gripper.rotation.T @ force, gripper.rotation.T @ torque])
+        wrench = gripper_wrench(contacts, self.gripper_pose())
         if self.config.wrench_noise_sd > 0:
             sd = self.config.wrench_noise_sd
             wrench = wrench + self._rng.normal(0.0, [sd] * 3 + [sd / 10] * 3)
@@ -685,24 +675,3 @@ class SimWorld:
 
 DEFAULT_GROUP, OBJECT_GROUP, ALL_GROUPS = 1, 2, 0xFFFF
 
-
-def _pad_forces(contacts: list[tuple], link: int,
-                object_id: int | None) -> tuple[float, np.ndarray, float]:
-    """Normal force, net friction force (world) and summed friction magnitudes on one pad
-    from the object (friction forces act on body A, the pad, along the lateral directions)."""
-    normal, tangential, shear = 0.0, np.zeros(3), 0.0
-    for point in contacts:
-        if point[3] != link or point[2] != object_id:
-            continue
-        normal += point[9]
-        friction = point[10] * np.asarray(point[11]) + point[12] * np.asarray(point[13])
-        tangential += friction
-        shear += math.sqrt(float(friction @ friction))  # np.linalg.norm costs 4x more here
-    return normal, tangential, shear
-
-
-def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (N, 3) arrays; np.cross is slow for a handful of rows."""
-    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
-                     a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
