@@ -8,6 +8,7 @@ import py_trees
 import pytest
 from py_trees.behaviour import Behaviour
 from py_trees.common import Status
+from tree_support import FakeClock
 
 from placing_bt import blackboard
 from placing_bt.behaviours import control, control_base
@@ -47,16 +48,6 @@ class Scripted(PortedBehaviour):
 
     def halt(self) -> None:
         self.halts += 1
-
-
-class FakeClock:
-    """Stands in for the robot: only its clock."""
-
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def time(self) -> float:
-        return self.now
 
 
 @pytest.fixture(autouse=True)

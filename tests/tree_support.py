@@ -105,6 +105,8 @@ class FailTimes(PortedBehaviour):
 
 
 class FakeClock:
+    """Stands in for the robot: only its clock."""
+
     def __init__(self) -> None:
         self.now = 0.0
 
