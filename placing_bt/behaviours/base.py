@@ -16,6 +16,7 @@ import py_trees
 from py_trees.common import Access, Status
 
 from placing_bt import blackboard
+from placing_bt.behaviours.lazy import LazyBehaviour
 from placing_bt.diagnostics import describe_exception
 from placing_bt.ports import Direction, Port, check_value, reference_key
 from placing_bt.robot import Robot
@@ -121,7 +122,7 @@ def _default_binding(owner: str, port: Port, scope: str) -> Binding:
     return Literal(port.default)
 
 
-class PortedBehaviour(py_trees.behaviour.Behaviour):
+class PortedBehaviour(LazyBehaviour):
     """A py_trees behaviour whose inputs and outputs are typed ports bound by the tree file."""
 
     PORTS: ClassVar[tuple[Port, ...]] = ()

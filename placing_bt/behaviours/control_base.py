@@ -25,6 +25,7 @@ from py_trees.common import Status
 
 from placing_bt import blackboard
 from placing_bt.behaviours.base import Binding, BoundPorts, NodeFailure, node_path
+from placing_bt.behaviours.lazy import LazyBehaviour
 from placing_bt.palette import register
 from placing_bt.ports import Port
 
@@ -189,7 +190,7 @@ class _Standard:
 
 
 # --- decorators -------------------------------------------------------------------------------
-class ControlDecorator(_Standard, py_trees.decorators.Decorator):
+class ControlDecorator(_Standard, py_trees.decorators.Decorator, LazyBehaviour):
     """Base of our decorators.
 
     Subclasses implement ``start()`` (on leaving IDLE: read ports, latch times) and ``run()``,
@@ -225,7 +226,7 @@ class ControlDecorator(_Standard, py_trees.decorators.Decorator):
 
 
 # --- composites -------------------------------------------------------------------------------
-class ControlComposite(_Standard, py_trees.composites.Composite):
+class ControlComposite(_Standard, py_trees.composites.Composite, LazyBehaviour):
     """Base of our composites: ``run()`` ticks children with ``tick_child`` and decides.
 
     Halting the composite halts its RUNNING children and calls ``reset()``.
@@ -237,7 +238,9 @@ class ControlComposite(_Standard, py_trees.composites.Composite):
 
     def __init__(self, name: str, children: Iterable[Behaviour] | None = None,
                  bindings: Mapping[str, Binding] | None = None, scope: str = "/") -> None:
-        super().__init__(name=name, children=list(children or []))
+        super().__init__(name=name)
+        for child in children or ():
+            self.adopt(child)  # not add_child: its return value would draw the child's uuid
         self.scope = scope
         self.robot = None
         count = len(self.children)
@@ -279,7 +282,10 @@ class ControlComposite(_Standard, py_trees.composites.Composite):
         halt_all(self.children)
 
     # py_trees Composite API that BT.CPP composites never use
-    def add_child(self, child: Behaviour) -> Any:
+    def adopt(self, child: Behaviour) -> None:
         child.parent = self
         self.children.append(child)
+
+    def add_child(self, child: Behaviour) -> Any:
+        self.adopt(child)
         return child.id
