@@ -8,7 +8,9 @@ episode: a full oracle placing run of trees/place_cylinder.xml: real-time factor
          executive's share (ticking + blackboard) of the wall time, the 20-seed IK time, and
          the wall time with ``--record`` against without.
 trees:   loading a generated 16,000-node tree file (unnamed siblings, the loader's worst case)
-         against lxml parsing the same bytes; ``--against REV`` also loads it with the loader
+         against lxml parsing the same bytes and against constructing as many py_trees
+         behaviours the default way (our nodes skip its uuid4 and logger until first use:
+         ``behaviours/lazy.py``); ``--against REV`` also loads it with the loader
          of git revision REV (e.g. ``main``), in the same run.
          Then trees/lib/place_safe.xml with the script language and pre/post conditions
          against the same loader without them.
@@ -284,8 +286,8 @@ def bench_trees(*, nodes: int = 16_000, against: str | None = None) -> None:
         load = _best_seconds(lambda: load_tree(path, palette=nodes_palette), 3)
         print(f"tree load, {nodes} nodes ({size / 1e6:.2f} MB): {load:.3f} s (best of 3)")
         print(f"  = {load / parse:.0f} x lxml parsing the same file ({parse:.4f} s)")
-        print(f"  = {load / floor:.1f} x constructing {nodes} bare py_trees behaviours with a "
-              f"blackboard client each, the floor of any loader ({floor:.3f} s)")
+        print(f"  = {load / floor:.2f} x constructing {nodes} py_trees behaviours the default way, "
+              f"a uuid4, a logger and a blackboard client each ({floor:.3f} s)")
         if against:
             baseline = _loader_of_revision(against)
             old = _best_seconds(lambda: baseline(path, palette=nodes_palette), 1)

@@ -87,13 +87,15 @@ class _Building:
         return cls
 
     def check_text(self, doc: _Document, element: etree._Element) -> None:
-        texts = [element.text, *(child.tail for child in element)]
-        if any(text and text.strip() for text in texts):
-            self.error(doc.where(element), f"<{element.tag}> contains text; tree elements "
-                                           "take only attributes and child elements")
-        for child in element:
+        has_text = bool(element.text and element.text.strip())
+        for child in element:  # one pass: this runs for every element of a big tree
+            if child.tail and child.tail.strip():
+                has_text = True
             if isinstance(child, etree._Entity):
                 self.error(doc.where(element), "entity references are refused")
+        if has_text:
+            self.error(doc.where(element), f"<{element.tag}> contains text; tree elements "
+                                           "take only attributes and child elements")
 
     def check_child_count(self, cls: type, count: int, where: str, label: str) -> bool:
         kind = _kind(cls)

@@ -60,6 +60,8 @@ class _Conditions:
                           scope: _Scope, label: str) -> bool:
         scripts: dict[str, BoundScript] = {}
         ok = True
+        if not any(name.startswith("_") for name in element.keys()):
+            return ok  # the common case: no pre/post condition attribute at all
         for attribute in PREPOST_ATTRIBUTES:
             text = element.get(attribute)
             if text is None:

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import gc
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 from py_trees.behaviour import Behaviour
@@ -54,7 +56,25 @@ def load_tree(path: str | Path, *, overrides: Mapping[str, str] | None = None,
                      {key: dict(ports) for key, ports in (node_overrides or {}).items()},
                      search_path=[Path(folder) for folder in search_path],
                      tree_id=tree_id, enums=enums)
-    return loader.load(Path(path))
+    with _cyclic_gc_paused():
+        return loader.load(Path(path))
+
+
+@contextmanager
+def _cyclic_gc_paused() -> Iterator[None]:
+    """Pause Python's cyclic garbage collector while a tree is built.
+
+    Building allocates objects that all survive (nodes, ports, bindings), so every automatic
+    collection walks a growing heap and frees nothing: a quarter of loading a 16,000-node tree.
+    Reference counting still frees everything else; the collector runs again afterwards.
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
 
 
 def _merged_palette(palette: Mapping[str, type]) -> dict[str, type]:
