@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from placing_bt.commands.cli import main
-from placing_bt.commands.collect import CollectionPlan, collect
+from placing_bt.commands.collect import MAX_GRASP_WIDTH, CollectionPlan, collect, varied_size
 from placing_bt.estimation.dataset import read_dataset
+from sim_world.objects import load_catalogue
 
 
 def test_collection_is_the_same_for_a_seed_whatever_the_workers() -> None:
@@ -38,3 +41,55 @@ def test_collected_labels_match_the_in_hand_angle(tmp_path: Path) -> None:
 def test_unknown_object_is_refused(tmp_path: Path, capsys) -> None:
     assert main(["collect", "--objects", "cylnder", "--out", str(tmp_path / "x")]) == 2
     assert "did you mean 'cylinder'" in capsys.readouterr().err
+
+
+def test_size_scale_draws_each_dimension_within_its_factor_range() -> None:
+    catalogue = load_catalogue()
+    box, cylinder = catalogue["cuboid"], catalogue["cylinder"]
+    rng = np.random.default_rng(3)
+    seen_y = []
+    for _ in range(300):
+        varied = varied_size(box, 2.5, rng)
+        ratio = np.asarray(varied.size) / np.asarray(box.size)
+        assert np.all(ratio[[0, 2]] >= 1 / 2.5 - 1e-9) and np.all(ratio[[0, 2]] <= 2.5 + 1e-9)
+        assert 1 / 2.5 - 1e-9 <= ratio[1] and varied.size[1] <= MAX_GRASP_WIDTH + 1e-12
+        assert (varied.mass, varied.friction, varied.com_offset) == \
+            (box.mass, box.friction, box.com_offset)
+        seen_y.append(varied.size[1])
+    assert max(seen_y) == MAX_GRASP_WIDTH, "wide draws are capped at the gripper's opening"
+    assert min(seen_y) < 0.025, "narrow boxes are drawn too"
+    for _ in range(100):
+        varied = varied_size(cylinder, 2.5, rng)
+        assert varied.size[:2] == (2 * varied.radius, 2 * varied.radius)
+        assert cylinder.radius / 2.5 - 1e-9 <= varied.radius <= MAX_GRASP_WIDTH / 2 + 1e-12
+
+
+def test_size_scale_one_keeps_the_catalogue_object_and_the_draws() -> None:
+    spec = load_catalogue()["cuboid"]
+    rng = np.random.default_rng(0)
+    assert varied_size(spec, 1.0, rng) is spec
+    assert rng.uniform() == np.random.default_rng(0).uniform(), "no draw consumed"
+
+
+def test_size_scale_refuses_a_mesh() -> None:
+    mesh = replace(load_catalogue()["cuboid"], shape="mesh", name="scan")
+    with pytest.raises(ValueError, match="'scan' is a mesh"):
+        varied_size(mesh, 2.0, np.random.default_rng(0))
+
+
+def test_size_scaled_collection_varies_the_images_and_is_seed_stable() -> None:
+    plain = CollectionPlan(objects=("cuboid",), samples_per_object=3, seed=8)
+    scaled = replace(plain, size_scale=2.5)
+    first = collect(scaled, workers=1, progress=False)
+    again = collect(scaled, workers=1, progress=False)
+    np.testing.assert_array_equal(first["tactile"], again["tactile"])
+    nominal = collect(plain, workers=1, progress=False)
+    assert not np.array_equal(first["tactile"], nominal["tactile"])
+
+
+def test_size_scale_out_of_range_is_refused(tmp_path: Path, capsys) -> None:
+    with pytest.raises(SystemExit) as stop:
+        main(["collect", "--size-scale", "0.5", "--out", str(tmp_path / "x")])
+    assert stop.value.code == 2
+    assert "--size-scale: 0.5 is outside the allowed range [1, 4]" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()

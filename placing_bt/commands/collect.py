@@ -22,7 +22,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -44,7 +44,9 @@ from placing_bt.executors import (
     make_executor,
 )
 from placing_bt.ports import Range
+from sim_world.objects import ObjectSpec
 from sim_world.sensor_profiles import DEFAULT_PROFILE, PROFILES, sensor_profile
+from sim_world.tiago import FINGER_TRAVEL
 from sim_world.world import HandoverError, HandoverSpec, SimWorld, load_placing_poses
 
 ARRAYS = ("tactile", "raw", "wrench", "R_world_gripper", "R_gripper_placing")
@@ -60,6 +62,7 @@ class CollectionPlan:
     posture_noise: float = 0.05  # rad, uniform perturbation of each arm joint
     settle: float = 0.3  # s after the handover
     sensor: str = DEFAULT_PROFILE  # sensor-and-grasp profile
+    size_scale: float = 1.0  # >= 1: each dimension times a log-uniform factor in [1/s, s]
 
     def jobs(self) -> list[tuple[int, str]]:
         return [(index, name) for name in self.objects
@@ -70,6 +73,27 @@ def sample_seed(seed: int, name: str, index: int) -> int:
     """A stable per-sample seed (not Python's salted hash())."""
     digest = hashlib.sha256(f"{seed}/{name}/{index}".encode()).digest()
     return int.from_bytes(digest[:8], "little") & 0x7FFFFFFFFFFFFFFF
+
+
+# The widest object the gripper can close on: both fingers' travel less 7.5 mm each to grip.
+MAX_GRASP_WIDTH = 2 * FINGER_TRAVEL - 0.015
+
+
+def varied_size(spec: ObjectSpec, scale: float, rng: np.random.Generator) -> ObjectSpec:
+    """``spec`` with each dimension multiplied by its own log-uniform factor in [1/scale,
+    scale] (a box's x, y and z; a cylinder's radius and height), the grasp width capped at what
+    the gripper closes on. Mass, friction and centre of mass stay: only the geometry the pads
+    see and the hand holds changes."""
+    if scale == 1.0:
+        return spec
+    factors = np.exp(rng.uniform(-np.log(scale), np.log(scale), size=3))
+    x, y, z = (float(v) for v in np.asarray(spec.size) * factors)
+    if spec.shape == "cylinder":
+        radius = min(spec.radius * float(factors[0]), MAX_GRASP_WIDTH / 2)
+        return replace(spec, radius=radius, size=(2 * radius, 2 * radius, z))
+    if spec.shape == "box":
+        return replace(spec, size=(x, min(y, MAX_GRASP_WIDTH), z))
+    raise ValueError(f"--size-scale varies boxes and cylinders; '{spec.name}' is a {spec.shape}")
 
 
 def collect_sample(plan: CollectionPlan, index: int, name: str) -> dict[str, np.ndarray]:
@@ -84,10 +108,12 @@ def collect_sample(plan: CollectionPlan, index: int, name: str) -> dict[str, np.
         angle = float(rng.uniform(-plan.angle_range, plan.angle_range))
         world = SimWorld(seed=seed)
         try:
+            shape = varied_size(world.catalogue.get_object(name), plan.size_scale, rng)
+            world.catalogue[name] = shape  # this world's object only: the sample's own size
             q = world.poses[list(world.poses)[pose]].copy()
             q[1:] += rng.uniform(-plan.posture_noise, plan.posture_noise, size=7)
             world.poses = {**world.poses, "collect": q}
-            offset = world.catalogue.get_object(name).grasp_offset + centre + float(
+            offset = shape.grasp_offset + centre + float(
                 rng.uniform(-plan.offset_range, plan.offset_range))
             world.handover(HandoverSpec(object=name, in_hand_deg=angle, offset=offset,
                                         arm_pose="collect", seed=seed, sensor=plan.sensor))
@@ -256,6 +282,11 @@ def add_subcommand(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--offset-range", type=inputs.ranged(float, Range(0.0, 0.1, "m")),
                         default=0.04,
                         help="+- m along the approach axis (wide: unseen objects sit anywhere)")
+    parser.add_argument("--size-scale", type=inputs.ranged(float, Range(1.0, 4.0, "factor")),
+                        default=1.0, metavar="S",
+                        help="vary each object's dimensions per sample by a log-uniform factor "
+                             "in [1/S, S] (grasp width capped at the gripper's); 1: as "
+                             "catalogued (default)")
     parser.add_argument("--sensor", default=DEFAULT_PROFILE,
                         help=f"sensor-and-grasp profile: {', '.join(PROFILES)} "
                              f"(default {DEFAULT_PROFILE})")
@@ -282,9 +313,12 @@ def _check_args(args: argparse.Namespace, objects: Sequence[str]) -> None:
         raise ValueError("--objects: give at least one object name")
     for name in objects:
         try:
-            catalogue.get_object(name)
+            spec = catalogue.get_object(name)
         except KeyError as error:
             raise ValueError(str(error.args[0])) from None
+        if args.size_scale != 1.0 and spec.shape not in ("box", "cylinder"):
+            raise ValueError(f"--size-scale varies boxes and cylinders; '{name}' is a "
+                             f"{spec.shape}")
     if args.sensor not in PROFILES:
         raise ValueError(f"unknown sensor profile '{args.sensor}'; allowed: "
                          f"{', '.join(PROFILES)}")
@@ -311,11 +345,12 @@ def _cmd_collect(args: argparse.Namespace) -> int:
         return 2
     plan = CollectionPlan(objects=objects, samples_per_object=args.samples_per_object,
                           seed=args.seed, angle_range=args.angle_range,
-                          offset_range=args.offset_range, sensor=args.sensor)
+                          offset_range=args.offset_range, sensor=args.sensor,
+                          size_scale=args.size_scale)
     meta = {"seed": args.seed, "created_by": "placing-bt collect (placing_bt.commands.collect) v1",
             "angle_range_deg": plan.angle_range, "offset_range_m": plan.offset_range,
             "posture_noise_rad": plan.posture_noise, "settle_s": plan.settle,
-            "sensor": plan.sensor}
+            "sensor": plan.sensor, "size_scale": plan.size_scale}
     tally = CollectTally()
     options = {"workers": args.workers, "progress": not args.quiet,
                "executor": args.executor, "address": args.address, "tally": tally}
