@@ -252,7 +252,9 @@ def test_training_lowers_the_loss_and_writes_a_card(tmp_path: Path) -> None:
     assert card["n_samples"] == 240 and card["seed"] == 0 and card["epochs"] == 6
     assert card["best_epoch"] == result.best_epoch and card["parameter_count"] == 59222
     assert "stride 2" in card["architecture"]
-    assert "Model card" in out.with_suffix(".md").read_text()
+    assert card["size_scale"] == 1.0
+    text = out.with_suffix(".md").read_text()
+    assert "Model card" in text and "- object sizes: as catalogued" in text
     # the saved weights are the best checkpoint: held-out error matches the reported loss
     test_errors = evaluate_estimator(loaded, read_dataset(ds_dir))
     assert test_errors.shape == (240,) and np.all(np.isfinite(test_errors))
@@ -308,3 +310,13 @@ def test_a_weights_file_is_read_once_per_process_until_it_changes(
     assert len(reads) == 2 and retrained.card == {"note": "retrained"}
     after = retrained.estimate(frame, np.zeros(6), R_WG).R_gripper_placing
     assert not np.allclose(before, after)  # the new weights, not the cached ones
+
+
+def test_the_card_says_when_the_objects_sizes_were_varied(tmp_path: Path) -> None:
+    ds_dir = write_dataset(tmp_path / "data", synthetic_dataset(60).samples,
+                           {"seed": 0, "created_by": "test", "size_scale": 2.5})
+    out = tmp_path / "placenet-tactile.pt"
+    result = train_placenet(read_dataset(ds_dir), "tactile", epochs=1, seed=0, out_path=out,
+                            progress=False)
+    assert result.card["size_scale"] == 2.5
+    assert "log-uniform factor in [1/2.5, 2.5]" in out.with_suffix(".md").read_text()

@@ -208,6 +208,7 @@ def _model_card(data: Dataset, *, modality: str, seed: int, epochs: int, batch_s
         "data_dir": str(data.path) if data.path is not None else None,
         "data_created_by": data.meta.get("created_by"),
         "sensor": data.meta.get("sensor", "ideal"),
+        "size_scale": data.meta.get("size_scale", 1.0),
         "objects": data.objects,
         "n_samples": len(data),
         "n_train": n_train,
@@ -231,6 +232,13 @@ def _model_card(data: Dataset, *, modality: str, seed: int, epochs: int, batch_s
     }
 
 
+def _size_text(scale: float) -> str:
+    if scale == 1.0:
+        return "as catalogued"
+    return (f"each dimension per sample times a log-uniform factor in [1/{scale:g}, {scale:g}] "
+            "(`collect --size-scale`)")
+
+
 def model_card_markdown(card: Mapping[str, Any], *, weights: Path) -> str:
     """The human-readable model card written as ``NAME.md`` next to the weights file."""
     deg = math.degrees
@@ -242,6 +250,7 @@ def model_card_markdown(card: Mapping[str, Any], *, weights: Path) -> str:
         (f"- data: `{card['data_dir']}` ({card['n_samples']} samples; objects: "
          f"{', '.join(card['objects'])}; produced by {card['data_created_by']})"),
         f"- simulated sensor profile of the data: `{card.get('sensor', 'ideal')}`",
+        f"- object sizes: {_size_text(card.get('size_scale', 1.0))}",
         f"- augmentation: {card.get('augment', 'none')}",
         f"- split: {card['split']} -> {card['n_train']} train / {card['n_test']} test",
         f"- training: {card['epochs']} epochs, {card['optimiser']}, seed {card['seed']}",
