@@ -206,3 +206,17 @@ def test_subset() -> None:
     ds = Dataset(samples=make_samples(6), meta={"count": 6}, path=None)
     sub = ds.subset([0, 2])
     assert len(sub) == 2 and sub.meta["count"] == 2 and sub.objects == ["cylinder"]
+
+
+def test_a_merge_of_catalogued_and_size_varied_parts_says_mixed(tmp_path: Path) -> None:
+    """Data from before --size-scale existed counts as size_scale 1: a merge with varied data
+    is "mixed", never labelled as one of its parts."""
+    write_dataset(tmp_path / "old", make_samples(2, seed=1), {"created_by": "x", "seed": 1})
+    write_dataset(tmp_path / "varied", make_samples(2, seed=2),
+                  {"created_by": "x", "seed": 2, "size_scale": 2.5})
+    write_dataset(tmp_path / "plain", make_samples(2, seed=3),
+                  {"created_by": "x", "seed": 3, "size_scale": 1.0})
+    old, varied, plain = (read_dataset(tmp_path / name) for name in ("old", "varied", "plain"))
+    assert merge_datasets([old, varied]).meta["size_scale"] == "mixed: 1.0, 2.5"
+    assert merge_datasets([varied, varied]).meta["size_scale"] == 2.5
+    assert "size_scale" not in merge_datasets([old, plain]).meta  # both as catalogued

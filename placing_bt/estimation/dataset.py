@@ -293,9 +293,9 @@ def read_dataset(directory: str | Path) -> Dataset:
 def merge_datasets(datasets: Sequence[Dataset], *, created_by: str = "merge_datasets"
                    ) -> Dataset:
     """Concatenate datasets (in order). The result's meta records the sources and keeps every
-    setting the sources agree on (the sensor profile, the angle range, ...; a ``sensor`` they
-    disagree on becomes ``"mixed: a, b"``); its "seed" is None because the samples come from
-    several runs (each sample keeps its own seed)."""
+    setting the sources agree on (the sensor profile, the angle range, ...; a ``sensor`` or
+    ``size_scale`` they disagree on becomes ``"mixed: a, b"``); its "seed" is None because the
+    samples come from several runs (each sample keeps its own seed)."""
     if not datasets:
         raise DatasetError("merge_datasets: nothing to merge")
     samples = {name: np.concatenate([d.samples[name] for d in datasets]) for name in FIELDS}
@@ -315,13 +315,19 @@ _PER_PART_KEYS = {"format", "version", "count", "objects", "seed", "created_by",
                   "fields", "sources", "shard", "shards", "positions", "lost"}
 
 
+# Settings whose absence has a meaning (data from before they existed), so that parts that
+# disagree on them are recorded as "mixed: ..." instead of silently dropping the key.
+_SETTING_DEFAULTS: dict[str, Any] = {"sensor": "ideal", "size_scale": 1.0}
+
+
 def _shared_settings(datasets: Sequence[Dataset]) -> dict[str, Any]:
     first, *rest = [d.meta for d in datasets]
     shared = {key: value for key, value in first.items() if key not in _PER_PART_KEYS
               and all(key in meta and meta[key] == value for meta in rest)}
-    sensors = sorted({str(meta.get("sensor", "ideal")) for meta in (first, *rest)})
-    if len(sensors) > 1:
-        shared["sensor"] = "mixed: " + ", ".join(sensors)
+    for key, default in _SETTING_DEFAULTS.items():
+        values = sorted({str(meta.get(key, default)) for meta in (first, *rest)})
+        if len(values) > 1:
+            shared[key] = "mixed: " + ", ".join(values)
     return shared
 
 

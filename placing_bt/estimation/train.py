@@ -232,7 +232,10 @@ def _model_card(data: Dataset, *, modality: str, seed: int, epochs: int, batch_s
     }
 
 
-def _size_text(scale: float) -> str:
+def _size_text(scale: float | str) -> str:
+    if isinstance(scale, str):  # a merge of parts that differ: "mixed: 1.0, 2.5"
+        return (f"{scale} (parts of the data as catalogued or varied per sample by "
+                "`collect --size-scale`)")
     if scale == 1.0:
         return "as catalogued"
     return (f"each dimension per sample times a log-uniform factor in [1/{scale:g}, {scale:g}] "
