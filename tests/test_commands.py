@@ -11,11 +11,17 @@ import re
 from pathlib import Path
 
 import pytest
+import torch
 from lxml import etree
 from test_placenet import synthetic_dataset
 
 from placing_bt.commands.cli import main
-from placing_bt.estimation.dataset import write_dataset
+from placing_bt.estimation.dataset import (
+    dataset_meta_for_write,
+    merge_datasets,
+    read_dataset,
+    write_dataset,
+)
 from placing_bt.estimation.placenet import load_placenet
 
 NUMBER = r"(\d+(?:\.\d+)?)"
@@ -79,6 +85,32 @@ def test_train_then_score_print_their_figures(tmp_path: Path,
         assert float(cells.group(4)) > 0.0
     # PCA on clean synthetic stripes is accurate: the score is a real evaluation.
     assert float(re.search(rf"\| pca \| {NUMBER}", rows["pca"]).group(1)) < 0.1
+
+
+def test_train_on_several_datasets_merges_them_in_order(tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    first = write_dataset(tmp_path / "a", synthetic_dataset(40, seed=1).samples,
+                          {"seed": 1, "created_by": "test"})
+    second = write_dataset(tmp_path / "b", synthetic_dataset(30, seed=2).samples,
+                           {"seed": 2, "created_by": "test", "size_scale": 2.5})
+    merged = merge_datasets([read_dataset(first), read_dataset(second)])
+    written = write_dataset(tmp_path / "ab", merged.samples, dataset_meta_for_write(merged))
+    two, one = tmp_path / "two.pt", tmp_path / "one.pt"
+    common = ["--modality", "tactile", "--epochs", "1", "--seed", "0"]
+    assert main(["train", "--data", str(first), "--data", str(second), *common,
+                 "--out", str(two)]) == 0
+    assert main(["train", "--data", str(written), *common, "--out", str(one)]) == 0
+    card = load_placenet(two, expected_modality="tactile").card
+    assert card["n_samples"] == 70 and card["data_dir"] == f"{first} + {second}"
+    assert card["size_scale"] == "mixed: 1.0, 2.5"
+    same = load_placenet(one).model.state_dict()
+    for name, tensor in load_placenet(two).model.state_dict().items():
+        assert torch.equal(tensor, same[name]), name  # the same samples in the same order
+    capsys.readouterr()
+    assert main(["train", "--data", str(first), "--data", str(first), *common,
+                 "--out", str(tmp_path / "x.pt")]) == 2
+    assert "the same dataset is given twice" in capsys.readouterr().err
+    assert not (tmp_path / "x.pt").exists()
 
 
 def test_score_refuses_missing_weights(tmp_path: Path, capsys: pytest.CaptureFixture[str]

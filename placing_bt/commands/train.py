@@ -14,7 +14,9 @@ from placing_bt.ports import Range
 def add_subcommand(sub: Any) -> None:
     """``placing-bt train --data DIR --modality M --epochs 40 --seed S --out models/NAME.pt``."""
     parser = sub.add_parser("train", help="train a PlaceNet on a collected dataset")
-    parser.add_argument("--data", type=Path, required=True, help="dataset directory (v1)")
+    parser.add_argument("--data", type=Path, required=True, action="append",
+                        help="dataset directory (v1, or shards); repeat to train on several, "
+                             "merged in the order given")
     parser.add_argument("--modality", required=True, choices=("tactile", "tactile-ft", "ft"))
     parser.add_argument("--epochs", type=inputs.ranged(int, Range(1, 10_000)), default=40)
     parser.add_argument("--seed", type=inputs.seed, default=0)
@@ -28,6 +30,18 @@ def add_subcommand(sub: Any) -> None:
     parser.set_defaults(func=_cmd_train)
 
 
+def _training_data(folders: list[Path]) -> Any:
+    """The one dataset, or several merged in the order given (the card lists them)."""
+    from placing_bt.estimation.dataset import DatasetError, merge_datasets, read_dataset
+
+    if len(set(folders)) != len(folders):
+        raise DatasetError("--data: the same dataset is given twice")
+    if len(folders) == 1:
+        return read_dataset(folders[0])
+    return merge_datasets([read_dataset(folder) for folder in folders],
+                          created_by="placing-bt train (merge of --data)")
+
+
 def _cmd_train(args: Any) -> int:
     from placing_bt.estimation.dataset import DatasetError
     from placing_bt.estimation.interface import EstimatorError
@@ -36,8 +50,9 @@ def _cmd_train(args: Any) -> int:
     started = time.perf_counter()
     try:
         outputs = {"--out": args.out, "--out (model card)": Path(args.out).with_suffix(".md")}
-        inputs.check_outputs(outputs, inputs=[args.data])
-        result = train_placenet(args.data, args.modality, epochs=args.epochs, seed=args.seed,
+        inputs.check_outputs(outputs, inputs=args.data)
+        data = _training_data(args.data)
+        result = train_placenet(data, args.modality, epochs=args.epochs, seed=args.seed,
                                 batch_size=args.batch_size, lr=args.lr, out_path=args.out,
                                 augment=args.augment)
     except (DatasetError, EstimatorError, ValueError, inputs.InputError) as error:

@@ -205,7 +205,8 @@ def _model_card(data: Dataset, *, modality: str, seed: int, epochs: int, batch_s
     return {
         "method": f"placenet-{modality}",
         "modality": modality,
-        "data_dir": str(data.path) if data.path is not None else None,
+        "data_dir": str(data.path) if data.path is not None else " + ".join(
+            str(source["path"]) for source in data.meta.get("sources", [])) or None,
         "data_created_by": data.meta.get("created_by"),
         "sensor": data.meta.get("sensor", "ideal"),
         "size_scale": data.meta.get("size_scale", 1.0),
