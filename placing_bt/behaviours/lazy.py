@@ -22,7 +22,7 @@ from py_trees.behaviour import Behaviour
 class LazyBehaviour(Behaviour):
     """A py_trees Behaviour, constructed without its two costly fields (see the module doc)."""
 
-    def __init__(self, name: str) -> None:  # noqa: D107 - deliberately not calling Behaviour's
+    def __init__(self, name: str) -> None:  # not Behaviour.__init__: see the module doc
         if not isinstance(name, str):
             raise TypeError(f"a behaviour name should be a string, but you passed in {type(name)}")
         self.name = name
@@ -36,7 +36,7 @@ class LazyBehaviour(Behaviour):
         self.blackbox_level = common.BlackBoxLevel.NOT_A_BLACKBOX
 
     @property  # type: ignore[override]
-    def id(self) -> uuid.UUID:  # noqa: A003 - py_trees' name
+    def id(self) -> uuid.UUID:  # py_trees names it so
         try:
             return self.__dict__["id"]
         except KeyError:
