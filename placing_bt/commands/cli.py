@@ -29,6 +29,7 @@ from pathlib import Path  # noqa: E402
 
 from placing_bt import backends, faults, inputs  # noqa: E402
 from placing_bt.commands import evaluation, inject, train  # noqa: E402
+from placing_bt.commands.evaluation import compare  # noqa: E402
 from placing_bt.diagnostics import BadInput  # noqa: E402
 
 EXIT_SUCCESS, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
@@ -188,6 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
     inject.add_subcommand(sub)
     _add_simulator_commands(sub)
     evaluation.add_subcommand(sub)
+    compare.add_subcommand(sub)
     train.add_subcommand(sub)
     train.add_score_subcommand(sub)
     return parser
