@@ -54,6 +54,10 @@ def test_a_folder_without_a_finished_campaign_is_refused(tmp_path: Path,
     (broken / "summary.json").write_text('{"tables": {}}')
     assert main(["compare", str(broken)]) == 2
     assert "needs protocol.sensor and tables" in capsys.readouterr().err
+    (broken / "summary.json").write_text(
+        '{"protocol": {"sensor": "ideal"}, "tables": {"one": {"title": "t"}}}')
+    assert main(["compare", str(broken)]) == 2
+    assert "table 'one' is not a campaign table" in capsys.readouterr().err
     (broken / "summary.json").write_text("{not json")
     assert main(["compare", str(broken)]) == 2
     assert "not JSON" in capsys.readouterr().err

@@ -39,6 +39,11 @@ def read_summary(folder: Path) -> dict[str, Any]:
     if not isinstance(protocol, dict) or "sensor" not in protocol \
             or not isinstance(summary.get("tables"), dict):
         raise CompareError(f"{path}: not a campaign summary (needs protocol.sensor and tables)")
+    for number, table in summary["tables"].items():
+        if not str(number).isdigit() or not isinstance(table, dict) \
+                or not {"title", "methods", "cells"} <= set(table):
+            raise CompareError(f"{path}: table {number!r} is not a campaign table (needs a "
+                               "number and title, methods, cells)")
     return summary
 
 
