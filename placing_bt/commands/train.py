@@ -5,10 +5,13 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from placing_bt import inputs
 from placing_bt.ports import Range
+
+if TYPE_CHECKING:
+    from placing_bt.estimation.dataset import Dataset
 
 
 def add_subcommand(sub: Any) -> None:
@@ -30,11 +33,11 @@ def add_subcommand(sub: Any) -> None:
     parser.set_defaults(func=_cmd_train)
 
 
-def _training_data(folders: list[Path]) -> Any:
+def _training_data(folders: list[Path]) -> Dataset:
     """The one dataset, or several merged in the order given (the card lists them)."""
     from placing_bt.estimation.dataset import DatasetError, merge_datasets, read_dataset
 
-    if len(set(folders)) != len(folders):
+    if len({folder.resolve() for folder in folders}) != len(folders):
         raise DatasetError("--data: the same dataset is given twice")
     if len(folders) == 1:
         return read_dataset(folders[0])

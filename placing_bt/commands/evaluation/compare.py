@@ -17,7 +17,7 @@ from typing import Any
 
 from placing_bt.commands.evaluation.paper import METHOD_LABELS, PAPER
 from placing_bt.commands.evaluation.protocol import EXIT_BAD_INPUT, EXIT_OK
-from placing_bt.commands.evaluation.tables import _md_row, format_success
+from placing_bt.commands.evaluation.tables import format_success, md_row
 
 SUMMARY_FILE = "summary.json"
 
@@ -59,13 +59,13 @@ def render_profiles_table(number: int, campaigns: Sequence[tuple[str, Mapping[st
     title = present[0]["title"]
     header = ["Method", *(f"{label}: % Suc. [95%]" for label, _ in tables), "paper"]
     lines = [f"Table {number}, {title}: pooled success over its objects", "",
-             _md_row(header), _md_row(["---"] * len(header))]
+             md_row(header), md_row(["---"] * len(header))]
     for method in methods:
         cells = [format_success(table["cells"][method]["average"])
                  if table is not None and method in table["cells"] else "—"
                  for _, table in tables]
         paper = PAPER.get(number, {}).get(method, {}).get("average", ("—", None))[0]
-        lines.append(_md_row([METHOD_LABELS.get(method, method), *cells, paper]))
+        lines.append(md_row([METHOD_LABELS.get(method, method), *cells, paper]))
     return "\n".join(lines) + "\n"
 
 

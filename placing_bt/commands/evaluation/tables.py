@@ -40,12 +40,12 @@ def render_table(number: int, table: Mapping[str, Any], *, trials_per_object: in
              f"(n shown when fewer). Average: pooled success; mean of the per-object means ± "
              f"mean of the per-object stds, as in the paper (objects without any valid "
              f"estimate left out).", "",
-             _md_row(header), _md_row(["---"] * len(header))]
+             md_row(header), md_row(["---"] * len(header))]
     for method in methods:
         cells = [table["cells"][method][o] for o in [*objects, "average"]]
         label = METHOD_LABELS.get(method, method)
-        lines.append(_md_row([label, "% Suc.", *map(format_success, cells)]))
-        lines.append(_md_row(["", "Ang.Err.", *map(format_error, cells)]))
+        lines.append(md_row([label, "% Suc.", *map(format_success, cells)]))
+        lines.append(md_row(["", "Ang.Err.", *map(format_error, cells)]))
     return "\n".join(lines) + "\n"
 
 
@@ -54,17 +54,17 @@ def render_comparison_table(number: int, table: Mapping[str, Any]) -> str:
     objects, methods = table["objects"], table["methods"]
     header = ["Method", "Metric", *(OBJECT_LABELS.get(o, o) for o in objects), "Average"]
     lines = [f"## Table {number}: simulated / the paper (real TIAGo, 20 trials per cell)", "",
-             _md_row(header), _md_row(["---"] * len(header))]
+             md_row(header), md_row(["---"] * len(header))]
     for method in methods:
         paper = PAPER.get(number, {}).get(method, {})
         columns = [*objects, "average"]
         ours = [table["cells"][method][o] for o in columns]
         theirs = [paper.get(o, ("—", None)) for o in columns]
         label = METHOD_LABELS.get(method, method)
-        lines.append(_md_row([label, "% Suc.", *(
+        lines.append(md_row([label, "% Suc.", *(
             f"{_percent(s['success_rate']) if s['n'] else '—'} / {p[0]}"
             for s, p in zip(ours, theirs, strict=True))]))
-        lines.append(_md_row(["", "Ang.Err.", *(
+        lines.append(md_row(["", "Ang.Err.", *(
             f"{_plain_error(s)} / {p[1] or '—'}" for s, p in zip(ours, theirs, strict=True))]))
     return "\n".join(lines) + "\n"
 
@@ -74,7 +74,7 @@ def _plain_error(stats: Mapping[str, Any]) -> str:
     return f"{error['mean']:.2f} ± {error['std']:.2f}" if error["n"] else "—"
 
 
-def _md_row(cells: Sequence[str]) -> str:
+def md_row(cells: Sequence[str]) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
