@@ -13,6 +13,7 @@ plain Behaviour's, so a py_trees upgrade that adds one fails there, not in a tre
 
 from __future__ import annotations
 
+import functools
 import uuid
 
 from py_trees import common, logging
@@ -35,24 +36,13 @@ class LazyBehaviour(Behaviour):
         self.feedback_message = ""
         self.blackbox_level = common.BlackBoxLevel.NOT_A_BLACKBOX
 
-    @property  # type: ignore[override]
-    def id(self) -> uuid.UUID:  # py_trees names it so
-        try:
-            return self.__dict__["id"]
-        except KeyError:
-            return self.__dict__.setdefault("id", uuid.uuid4())
+    # cached_property, not property: after the first use the value sits in the instance's
+    # __dict__ and is read as a plain attribute (the logger is read on every tick), and an
+    # assignment (``node.id = ...``) simply replaces it, as with py_trees' own attributes.
+    @functools.cached_property
+    def id(self) -> uuid.UUID:  # type: ignore[override]  # py_trees names it so
+        return uuid.uuid4()
 
-    @id.setter
-    def id(self, value: uuid.UUID) -> None:
-        self.__dict__["id"] = value
-
-    @property  # type: ignore[override]
-    def logger(self) -> logging.Logger:
-        try:
-            return self.__dict__["logger"]
-        except KeyError:
-            return self.__dict__.setdefault("logger", logging.Logger(self.name))
-
-    @logger.setter
-    def logger(self, value: logging.Logger) -> None:
-        self.__dict__["logger"] = value
+    @functools.cached_property
+    def logger(self) -> logging.Logger:  # type: ignore[override]
+        return logging.Logger(self.name)
