@@ -9,7 +9,13 @@ import numpy as np
 import pytest
 
 from placing_bt.commands.cli import main
-from placing_bt.commands.collect import MAX_GRASP_WIDTH, CollectionPlan, collect, varied_size
+from placing_bt.commands.collect import (
+    MAX_GRASP_WIDTH,
+    CollectionPlan,
+    collect,
+    varied_dynamics,
+    varied_size,
+)
 from placing_bt.estimation.dataset import read_dataset
 from sim_world.objects import load_catalogue
 
@@ -92,4 +98,55 @@ def test_size_scale_out_of_range_is_refused(tmp_path: Path, capsys) -> None:
         main(["collect", "--size-scale", "0.5", "--out", str(tmp_path / "x")])
     assert stop.value.code == 2
     assert "--size-scale: 0.5 is outside the allowed range [1, 4]" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_dynamics_variation_draws_mass_friction_and_centre_of_mass_within_range() -> None:
+    box = load_catalogue()["cuboid"]
+    plan = CollectionPlan(objects=("cuboid",), samples_per_object=1, seed=0, mass_scale=2.0,
+                          friction_scale=1.3, com_shift=0.03)
+    rng = np.random.default_rng(4)
+    masses, shifts = [], []
+    for _ in range(300):
+        varied = varied_dynamics(box, plan, rng)
+        assert box.mass / 2 - 1e-12 <= varied.mass <= box.mass * 2 + 1e-12
+        assert box.friction / 1.3 - 1e-12 <= varied.friction <= box.friction * 1.3 + 1e-12
+        assert varied.com_offset[:2] == box.com_offset[:2]
+        assert abs(varied.com_offset[2] - box.com_offset[2]) <= 0.03
+        assert varied.size == box.size, "the geometry is varied_size's job"
+        masses.append(varied.mass)
+        shifts.append(varied.com_offset[2])
+    assert min(masses) < 0.7 * box.mass and max(masses) > 1.4 * box.mass, "the range is used"
+    assert min(shifts) < -0.02 and max(shifts) > 0.02
+
+
+def test_no_dynamics_variation_keeps_the_object_and_the_draws() -> None:
+    spec = load_catalogue()["cylinder"]
+    plan = CollectionPlan(objects=("cylinder",), samples_per_object=1, seed=0)
+    rng = np.random.default_rng(0)
+    assert varied_dynamics(spec, plan, rng) is spec
+    assert rng.uniform() == np.random.default_rng(0).uniform(), "no draw consumed"
+
+
+def test_mass_varied_collection_changes_the_held_load_and_is_seed_stable() -> None:
+    plain = CollectionPlan(objects=("cylinder",), samples_per_object=2, seed=5)
+    heavy = replace(plain, mass_scale=3.0)
+    first = collect(heavy, workers=1, progress=False)
+    again = collect(heavy, workers=1, progress=False)
+    np.testing.assert_array_equal(first["wrench"], again["wrench"])
+    nominal = collect(plain, workers=1, progress=False)
+    # The wrist F/T carries the object's weight: a different mass shows in the force.
+    assert not np.allclose(first["wrench"][:, :3], nominal["wrench"][:, :3], atol=0.05)
+
+
+@pytest.mark.parametrize(("option", "value", "allowed"), [
+    ("--mass-scale", "0.9", "[1, 4]"), ("--friction-scale", "3", "[1, 2]"),
+    ("--com-shift", "-0.01", "[0, 0.05]")])
+def test_dynamics_options_out_of_range_are_refused(tmp_path: Path, capsys, option: str,
+                                                   value: str, allowed: str) -> None:
+    with pytest.raises(SystemExit) as stop:
+        main(["collect", option, value, "--out", str(tmp_path / "x")])
+    assert stop.value.code == 2
+    assert f"{option}: {value} is outside the allowed range {allowed}" in \
+        capsys.readouterr().err
     assert not (tmp_path / "x").exists()

@@ -220,3 +220,14 @@ def test_a_merge_of_catalogued_and_size_varied_parts_says_mixed(tmp_path: Path) 
     assert merge_datasets([old, varied]).meta["size_scale"] == "mixed: 1.0, 2.5"
     assert merge_datasets([varied, varied]).meta["size_scale"] == 2.5
     assert "size_scale" not in merge_datasets([old, plain]).meta  # both as catalogued
+
+
+def test_a_merge_of_parts_with_and_without_mass_variation_says_mixed(tmp_path: Path) -> None:
+    write_dataset(tmp_path / "old", make_samples(2, seed=1), {"created_by": "x", "seed": 1})
+    write_dataset(tmp_path / "heavy", make_samples(2, seed=2),
+                  {"created_by": "x", "seed": 2, "mass_scale": 2.0, "com_shift_m": 0.02})
+    old, heavy = read_dataset(tmp_path / "old"), read_dataset(tmp_path / "heavy")
+    meta = merge_datasets([old, heavy]).meta
+    assert meta["mass_scale"] == "mixed: 1.0, 2.0"
+    assert meta["com_shift_m"] == "mixed: 0.0, 0.02"
+    assert "friction_scale" not in meta  # neither part varied it

@@ -255,6 +255,7 @@ def test_training_lowers_the_loss_and_writes_a_card(tmp_path: Path) -> None:
     assert card["size_scale"] == 1.0
     text = out.with_suffix(".md").read_text()
     assert "Model card" in text and "- object sizes: as catalogued" in text
+    assert "- object mass, friction, centre of mass: as catalogued" in text
     # the saved weights are the best checkpoint: held-out error matches the reported loss
     test_errors = evaluate_estimator(loaded, read_dataset(ds_dir))
     assert test_errors.shape == (240,) and np.all(np.isfinite(test_errors))
@@ -320,3 +321,15 @@ def test_the_card_says_when_the_objects_sizes_were_varied(tmp_path: Path) -> Non
                             progress=False)
     assert result.card["size_scale"] == 2.5
     assert "log-uniform factor in [1/2.5, 2.5]" in out.with_suffix(".md").read_text()
+
+
+def test_the_card_says_when_the_objects_dynamics_were_varied(tmp_path: Path) -> None:
+    ds_dir = write_dataset(tmp_path / "data", synthetic_dataset(60).samples,
+                           {"seed": 0, "created_by": "test", "mass_scale": 2.0,
+                            "friction_scale": 1.25})
+    out = tmp_path / "placenet-tactile.pt"
+    result = train_placenet(read_dataset(ds_dir), "tactile", epochs=1, seed=0, out_path=out,
+                            progress=False)
+    assert result.card["dynamics"] == "mass 2.0; friction 1.25"
+    assert "- object mass, friction, centre of mass: mass 2.0; friction 1.25" in \
+        out.with_suffix(".md").read_text()

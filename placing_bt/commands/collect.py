@@ -7,7 +7,9 @@ approach axis, with the arm in a placing pose whose joints are perturbed (a rand
 posture around the placing poses), then a settle; it records both pads, raw counts, the wrench,
 R_world_gripper and the label R_gripper_placing (mocap). ``--sensor`` picks the sensor-and-grasp
 profile (default ``realistic``); its handover offsets are centred on the profile's range, and
-its tilts and pad misalignments are drawn per sample as in a trial.
+its tilts and pad misalignments are drawn per sample as in a trial. ``--size-scale``,
+``--mass-scale``, ``--friction-scale`` and ``--com-shift`` vary the training objects per sample
+(domain randomisation: shapes and dynamics beyond the two catalogued objects).
 
 Every sample gets a fresh world and its own seed derived from (seed, index), so the dataset
 is the same for a seed whatever the number of ``--workers`` or the executor (``--executor
@@ -63,6 +65,9 @@ class CollectionPlan:
     settle: float = 0.3  # s after the handover
     sensor: str = DEFAULT_PROFILE  # sensor-and-grasp profile
     size_scale: float = 1.0  # >= 1: each dimension times a log-uniform factor in [1/s, s]
+    mass_scale: float = 1.0  # >= 1: the mass times a log-uniform factor in [1/s, s]
+    friction_scale: float = 1.0  # >= 1: the friction times a log-uniform factor in [1/s, s]
+    com_shift: float = 0.0  # m: the centre of mass moved along the object's z, uniform +-
 
     def jobs(self) -> list[tuple[int, str]]:
         return [(index, name) for name in self.objects
@@ -82,8 +87,8 @@ MAX_GRASP_WIDTH = 2 * FINGER_TRAVEL - 0.015
 def varied_size(spec: ObjectSpec, scale: float, rng: np.random.Generator) -> ObjectSpec:
     """``spec`` with each dimension multiplied by its own log-uniform factor in [1/scale,
     scale] (a box's x, y and z; a cylinder's radius and height), the grasp width capped at what
-    the gripper closes on. Mass, friction and centre of mass stay: only the geometry the pads
-    see and the hand holds changes."""
+    the gripper closes on. Mass, friction and centre of mass stay (``varied_dynamics`` varies
+    them): only the geometry the pads see and the hand holds changes."""
     if scale == 1.0:
         return spec
     factors = np.exp(rng.uniform(-np.log(scale), np.log(scale), size=3))
@@ -94,6 +99,28 @@ def varied_size(spec: ObjectSpec, scale: float, rng: np.random.Generator) -> Obj
     if spec.shape == "box":
         return replace(spec, size=(x, min(y, MAX_GRASP_WIDTH), z))
     raise ValueError(f"--size-scale varies boxes and cylinders; '{spec.name}' is a {spec.shape}")
+
+
+def varied_dynamics(spec: ObjectSpec, plan: CollectionPlan,
+                    rng: np.random.Generator) -> ObjectSpec:
+    """``spec`` with its mass and friction multiplied by log-uniform factors in [1/scale,
+    scale] and its centre of mass moved along the object's long axis (z) by a uniform shift in
+    [-com_shift, com_shift], each drawn only when its option is set (so a plan without them
+    draws nothing and old datasets regenerate unchanged). What the hand must hold and the foam
+    feels changes: how hard the object hangs in the grip, how easily it turns, its torque."""
+    changes: dict[str, Any] = {}
+    if plan.mass_scale != 1.0:
+        changes["mass"] = spec.mass * _log_uniform(rng, plan.mass_scale)
+    if plan.friction_scale != 1.0:
+        changes["friction"] = spec.friction * _log_uniform(rng, plan.friction_scale)
+    if plan.com_shift > 0.0:
+        x, y, z = spec.com_offset
+        changes["com_offset"] = (x, y, z + float(rng.uniform(-plan.com_shift, plan.com_shift)))
+    return replace(spec, **changes) if changes else spec
+
+
+def _log_uniform(rng: np.random.Generator, scale: float) -> float:
+    return float(np.exp(rng.uniform(-np.log(scale), np.log(scale))))
 
 
 def collect_sample(plan: CollectionPlan, index: int, name: str) -> dict[str, np.ndarray]:
@@ -109,6 +136,7 @@ def collect_sample(plan: CollectionPlan, index: int, name: str) -> dict[str, np.
         world = SimWorld(seed=seed)
         try:
             shape = varied_size(world.catalogue.get_object(name), plan.size_scale, rng)
+            shape = varied_dynamics(shape, plan, rng)
             world.catalogue[name] = shape  # this world's object only: the sample's own size
             q = world.poses[list(world.poses)[pose]].copy()
             q[1:] += rng.uniform(-plan.posture_noise, plan.posture_noise, size=7)
@@ -287,6 +315,19 @@ def add_subcommand(sub: argparse._SubParsersAction) -> None:
                         help="vary each object's dimensions per sample by a log-uniform factor "
                              "in [1/S, S] (grasp width capped at the gripper's); 1: as "
                              "catalogued (default)")
+    parser.add_argument("--mass-scale", type=inputs.ranged(float, Range(1.0, 4.0, "factor")),
+                        default=1.0, metavar="S",
+                        help="vary each object's mass per sample by a log-uniform factor in "
+                             "[1/S, S]; 1: as catalogued (default)")
+    parser.add_argument("--friction-scale",
+                        type=inputs.ranged(float, Range(1.0, 2.0, "factor")), default=1.0,
+                        metavar="S",
+                        help="vary each object's friction per sample by a log-uniform factor "
+                             "in [1/S, S]; 1: as catalogued (default)")
+    parser.add_argument("--com-shift", type=inputs.ranged(float, Range(0.0, 0.05, "m")),
+                        default=0.0, metavar="D",
+                        help="move each object's centre of mass along its z by a uniform "
+                             "shift in [-D, D] m per sample; 0: as catalogued (default)")
     parser.add_argument("--sensor", default=DEFAULT_PROFILE,
                         help=f"sensor-and-grasp profile: {', '.join(PROFILES)} "
                              f"(default {DEFAULT_PROFILE})")
@@ -331,6 +372,16 @@ def _check_args(args: argparse.Namespace, objects: Sequence[str]) -> None:
     check_executor_options(args)
 
 
+def _dynamics_meta(plan: CollectionPlan) -> dict[str, float]:
+    """The dynamics variation, recorded only when set (datasets without it read as none)."""
+    meta = {"mass_scale": plan.mass_scale, "friction_scale": plan.friction_scale,
+            "com_shift_m": plan.com_shift}
+    return {key: value for key, value in meta.items() if value != DYNAMICS_DEFAULTS[key]}
+
+
+DYNAMICS_DEFAULTS = {"mass_scale": 1.0, "friction_scale": 1.0, "com_shift_m": 0.0}
+
+
 def _cmd_collect(args: argparse.Namespace) -> int:
     import sys
 
@@ -346,11 +397,13 @@ def _cmd_collect(args: argparse.Namespace) -> int:
     plan = CollectionPlan(objects=objects, samples_per_object=args.samples_per_object,
                           seed=args.seed, angle_range=args.angle_range,
                           offset_range=args.offset_range, sensor=args.sensor,
-                          size_scale=args.size_scale)
+                          size_scale=args.size_scale, mass_scale=args.mass_scale,
+                          friction_scale=args.friction_scale, com_shift=args.com_shift)
     meta = {"seed": args.seed, "created_by": "placing-bt collect (placing_bt.commands.collect) v1",
             "angle_range_deg": plan.angle_range, "offset_range_m": plan.offset_range,
             "posture_noise_rad": plan.posture_noise, "settle_s": plan.settle,
-            "sensor": plan.sensor, "size_scale": plan.size_scale}
+            "sensor": plan.sensor, "size_scale": plan.size_scale,
+            **_dynamics_meta(plan)}
     tally = CollectTally()
     options = {"workers": args.workers, "progress": not args.quiet,
                "executor": args.executor, "address": args.address, "tally": tally}

@@ -293,9 +293,10 @@ def read_dataset(directory: str | Path) -> Dataset:
 def merge_datasets(datasets: Sequence[Dataset], *, created_by: str = "merge_datasets"
                    ) -> Dataset:
     """Concatenate datasets (in order). The result's meta records the sources and keeps every
-    setting the sources agree on (the sensor profile, the angle range, ...; a ``sensor`` or
-    ``size_scale`` they disagree on becomes ``"mixed: a, b"``); its "seed" is None because the
-    samples come from several runs (each sample keeps its own seed)."""
+    setting the sources agree on (the sensor profile, the angle range, ...; a ``sensor``,
+    ``size_scale`` or mass, friction or centre-of-mass variation they disagree on becomes
+    ``"mixed: a, b"``); its "seed" is None because the samples come from several runs (each
+    sample keeps its own seed)."""
     if not datasets:
         raise DatasetError("merge_datasets: nothing to merge")
     samples = {name: np.concatenate([d.samples[name] for d in datasets]) for name in FIELDS}
@@ -317,7 +318,8 @@ _PER_PART_KEYS = {"format", "version", "count", "objects", "seed", "created_by",
 
 # Settings whose absence has a meaning (data from before they existed), so that parts that
 # disagree on them are recorded as "mixed: ..." instead of silently dropping the key.
-_SETTING_DEFAULTS: dict[str, Any] = {"sensor": "ideal", "size_scale": 1.0}
+_SETTING_DEFAULTS: dict[str, Any] = {"sensor": "ideal", "size_scale": 1.0, "mass_scale": 1.0,
+                                     "friction_scale": 1.0, "com_shift_m": 0.0}
 
 
 def _shared_settings(datasets: Sequence[Dataset]) -> dict[str, Any]:

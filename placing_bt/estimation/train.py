@@ -210,6 +210,7 @@ def _model_card(data: Dataset, *, modality: str, seed: int, epochs: int, batch_s
         "data_created_by": data.meta.get("created_by"),
         "sensor": data.meta.get("sensor", "ideal"),
         "size_scale": data.meta.get("size_scale", 1.0),
+        "dynamics": _dynamics_text(data.meta),
         "objects": data.objects,
         "n_samples": len(data),
         "n_train": n_train,
@@ -243,6 +244,19 @@ def _size_text(scale: float | str) -> str:
             "(`collect --size-scale`)")
 
 
+def _dynamics_text(meta: Mapping[str, Any]) -> str:
+    """Mass, friction and centre-of-mass variation of the data (``collect --mass-scale``,
+    ``--friction-scale``, ``--com-shift``), as one line for the card."""
+    parts = []
+    for key, label, default in (("mass_scale", "mass", 1.0),
+                                ("friction_scale", "friction", 1.0),
+                                ("com_shift_m", "centre-of-mass shift (m)", 0.0)):
+        value = meta.get(key, default)
+        if value != default:
+            parts.append(f"{label} {value}")
+    return "; ".join(parts) if parts else "as catalogued"
+
+
 def model_card_markdown(card: Mapping[str, Any], *, weights: Path) -> str:
     """The human-readable model card written as ``NAME.md`` next to the weights file."""
     deg = math.degrees
@@ -255,6 +269,7 @@ def model_card_markdown(card: Mapping[str, Any], *, weights: Path) -> str:
          f"{', '.join(card['objects'])}; produced by {card['data_created_by']})"),
         f"- simulated sensor profile of the data: `{card.get('sensor', 'ideal')}`",
         f"- object sizes: {_size_text(card.get('size_scale', 1.0))}",
+        f"- object mass, friction, centre of mass: {card.get('dynamics', 'as catalogued')}",
         f"- augmentation: {card.get('augment', 'none')}",
         f"- split: {card['split']} -> {card['n_train']} train / {card['n_test']} test",
         f"- training: {card['epochs']} epochs, {card['optimiser']}, seed {card['seed']}",
