@@ -19,33 +19,45 @@ def pad_forces(contacts: list[tuple], link: int,
                object_id: int | None) -> tuple[float, np.ndarray, float]:
     """Normal force, net friction force (world) and summed friction magnitudes on one pad
     from the object (friction forces act on body A, the pad, along the lateral directions)."""
-    normal, tangential, shear = 0.0, np.zeros(3), 0.0
+    # Plain floats: a pad has a handful of contacts, and numpy costs more than it saves on
+    # 3-vectors.
+    normal, shear = 0.0, 0.0
+    tx = ty = tz = 0.0
     for point in contacts:
         if point[3] != link or point[2] != object_id:
             continue
         normal += point[9]
-        friction = point[10] * np.asarray(point[11]) + point[12] * np.asarray(point[13])
-        tangential += friction
-        shear += math.sqrt(float(friction @ friction))  # np.linalg.norm costs 4x more here
-    return normal, tangential, shear
+        fx, fy, fz = _friction(point)
+        tx, ty, tz = tx + fx, ty + fy, tz + fz
+        shear += math.sqrt(fx * fx + fy * fy + fz * fz)
+    return normal, np.array([tx, ty, tz]), shear
 
 
 def gripper_wrench(contacts: list[tuple], gripper: Pose) -> np.ndarray:
     """(fx, fy, fz, tx, ty, tz) of every contact load on the gripper, in the gripper frame,
     about its origin; zeros without contacts."""
-    force, torque = np.zeros(3), np.zeros(3)
-    if contacts:
-        rows = np.array([[p[9], *p[7], p[10], *p[11], p[12], *p[13], *p[5]] for p in contacts])
+    ox, oy, oz = (float(v) for v in gripper.position)
+    force = [0.0, 0.0, 0.0]
+    torque = [0.0, 0.0, 0.0]
+    for point in contacts:
         # contactNormalOnB points from B (object or table) to A (the gripper).
-        forces = (rows[:, :1] * rows[:, 1:4] + rows[:, 4:5] * rows[:, 5:8]
-                  + rows[:, 8:9] * rows[:, 9:12])
-        force = forces.sum(axis=0)
-        torque = _cross_rows(rows[:, 12:15] - gripper.position, forces).sum(axis=0)
-    return np.concatenate([gripper.rotation.T @ force, gripper.rotation.T @ torque])
+        n, (nx, ny, nz) = point[9], point[7]
+        f1, (d1x, d1y, d1z), f2, (d2x, d2y, d2z) = point[10], point[11], point[12], point[13]
+        fx, fy, fz = n * nx + f1 * d1x + f2 * d2x, n * ny + f1 * d1y + f2 * d2y, \
+            n * nz + f1 * d1z + f2 * d2z
+        px, py, pz = point[5]
+        rx, ry, rz = px - ox, py - oy, pz - oz
+        force[0] += fx
+        force[1] += fy
+        force[2] += fz
+        torque[0] += ry * fz - rz * fy
+        torque[1] += rz * fx - rx * fz
+        torque[2] += rx * fy - ry * fx
+    inverse = gripper.rotation.T
+    return np.concatenate([inverse @ force, inverse @ torque])
 
 
-def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (N, 3) arrays; np.cross is slow for a handful of rows."""
-    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
-                     a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
+def _friction(point: tuple) -> tuple[float, float, float]:
+    """The contact's friction force on A: both lateral forces along their directions."""
+    f1, (d1x, d1y, d1z), f2, (d2x, d2y, d2z) = point[10], point[11], point[12], point[13]
+    return f1 * d1x + f2 * d2x, f1 * d1y + f2 * d2y, f1 * d1z + f2 * d2z

@@ -30,6 +30,7 @@ That is the ``ideal`` profile (``contact_model="rigid"``). The ``realistic`` pro
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -126,6 +127,7 @@ class MyrmexPads:
         self._points = taxel_points(self.pad_thickness)  # (2, 256, 3)
         # The crosstalk blur as one (256, 256) matrix: a matmul is 4x cheaper than 9 slices.
         self._blur_matrix = blur_matrix(self.config.blur_edge, self.config.blur_corner)
+        self._blur_matrix_t = np.ascontiguousarray(self._blur_matrix.T)  # rows @ M.T, stored
         self._inward = np.array([[0.0, -1.0, 0.0], [0.0, 1.0, 0.0]])  # towards the object
         self.reset(self.seed)
 
@@ -181,19 +183,21 @@ class MyrmexPads:
         cfg = self.config
         if all(pad.normal_force <= 0.0 and not pad.edge_contacts for pad in pads):
             return np.zeros((2, ROWS, COLS))  # nothing touches the pads: skip the geometry
-        points, normals, shifts = [], [], []
-        for index, pad in enumerate(pads):
-            points.append(pad.position + self._points[index] @ pad.rotation.T)
-            normals.append(pad.rotation @ self._inward[index])
-            shift = pad.tangential_force / cfg.shear_stiffness
-            norm = math.sqrt(float(shift @ shift))
+        rotations = np.array([pad.rotation for pad in pads])  # (2, 3, 3)
+        positions = np.array([pad.position for pad in pads])
+        # Both pads' taxels in the world at once: points @ R.T per pad, as one batched product.
+        points = np.matmul(self._points, rotations.transpose(0, 2, 1))
+        points += positions[:, None, :]
+        normals = rotations[:, :, 1] * self._inward[:, 1:2]  # R @ (0, -+1, 0): -+ R's y column
+        shifts = np.array([pad.tangential_force for pad in pads]) / cfg.shear_stiffness
+        for index in range(2):
+            norm = math.sqrt(float(shifts[index] @ shifts[index]))
             if norm > cfg.max_shear_shift:
-                shift = shift * (cfg.max_shear_shift / norm)
-            shifts.append(shift)
+                shifts[index] *= cfg.max_shear_shift / norm
         # The foam surface (and the imprint on it) moves with the object by the shear shift, so
         # a taxel reads the undeformed field at its own position minus the shift.
-        sample = np.concatenate([p - s for p, s in zip(points, shifts, strict=False)])
-        gap = distance(sample, np.stack(normals)).reshape(2, ROWS * COLS)
+        sample = (points - shifts[:, None, :]).reshape(2 * ROWS * COLS, 3)
+        gap = distance(sample, normals).reshape(2, ROWS * COLS)
         if cfg.contact_model == "winkler":
             forces = self._winkler_forces(pads, gap + self._face_gap)
         else:
@@ -250,15 +254,20 @@ class MyrmexPads:
         dead taxels, saturation and 12-bit quantisation."""
         cfg = self.config
         flat = force.reshape(2, ROWS * COLS) / cfg.saturation_force
-        value = (flat @ self._blur_matrix.T).reshape(2, ROWS, COLS)
+        value = (flat @ self._blur_matrix_t).reshape(2, ROWS, COLS)
         if pads is not None:
             value = self._realistic_response(value, pads, stamp)
-        value = value + self._bias + self._rng.normal(0.0, cfg.noise_sd, size=value.shape)
+        # standard_normal * sd draws exactly what normal(0, sd) draws, at less cost.
+        noise = self._rng.standard_normal(value.shape)
+        noise *= cfg.noise_sd
+        value = value + self._bias
+        value += noise
         value[self._dead] = 0.0
-        raw = np.rint((1.0 - np.clip(value, 0.0, 1.0)) * RAW_MAX).astype(np.uint16)
-        pressure = (1.0 - raw.astype(np.float32) / RAW_MAX).astype(np.float32)
+        np.maximum(value, 0.0, out=value)  # saturate to [0, 1]; cheaper than np.clip
+        np.minimum(value, 1.0, out=value)
+        raw = np.rint((1.0 - value) * RAW_MAX).astype(np.uint16)
+        pressure = 1.0 - raw.astype(np.float32) / np.float32(RAW_MAX)
         return TactileOutput(pressure=pressure, raw=raw)
-
 
     def _realistic_response(self, force: np.ndarray, pads: tuple[PadState, PadState],
                             stamp: float) -> np.ndarray:
@@ -267,17 +276,20 @@ class MyrmexPads:
         cfg = self.config
         value = force / (force + cfg.response_force) if cfg.response_force > 0 else force
         value = value * self._gain_map
+        factors, loaded = np.ones(2), np.zeros(2)
         for index, pad in enumerate(pads):
-            loaded = pad.normal_force > LOADED_FORCE
-            if not loaded:
+            if not pad.normal_force > LOADED_FORCE:
                 self._loaded_since[index] = None
                 continue
             if self._loaded_since[index] is None:
                 self._loaded_since[index] = stamp
+            loaded[index] = 1.0
             if cfg.creep:
                 held = stamp - self._loaded_since[index]
-                value[index] *= 1.0 + cfg.creep * math.log1p(held / cfg.creep_tau)
-            value[index] += self._hot[index]
+                factors[index] = 1.0 + cfg.creep * math.log1p(held / cfg.creep_tau)
+        # Per pad: times its creep factor (1 when unloaded), plus its hot rim while loaded.
+        value *= factors[:, None, None]
+        value += self._hot * loaded[:, None, None]
         return value
 
 
@@ -291,15 +303,27 @@ def winkler_compression(gap: np.ndarray, volume: np.ndarray | float) -> np.ndarr
     """Compressions ``max(0, delta - gap)`` whose sum is ``volume`` (m), per row of ``gap``
     (one row per pad, or a single pad): the rigid face's penetration ``delta`` into a Winkler
     layer, solved exactly (sorted water filling). A zero volume compresses nothing."""
-    gaps = np.atleast_2d(np.minimum(gap, NO_OBJECT_GAP))
-    volumes = np.broadcast_to(np.asarray(volume, dtype=float), (gaps.shape[0],))
+    gaps = np.minimum(gap, NO_OBJECT_GAP)
+    if gaps.ndim == 1:
+        gaps = gaps[None, :]
+    volumes = np.empty(gaps.shape[0])
+    volumes[:] = volume  # a scalar or one volume per row
     ordered = np.sort(gaps, axis=1)
-    deltas = (volumes[:, None] + np.cumsum(ordered, axis=1)) / np.arange(1, gaps.shape[1] + 1)
+    sums = np.cumsum(ordered, axis=1)
+    sums += volumes[:, None]
+    deltas = sums / _counts(gaps.shape[1])
     # The compressed taxels are a prefix of the sorted gaps: the m whose delta exceeds gap m.
     last = (deltas > ordered).sum(axis=1) - 1
     delta = deltas[np.arange(gaps.shape[0]), last]
-    delta = np.where(volumes > 0.0, delta, -np.inf)
-    return np.clip(delta[:, None] - gaps, 0.0, None).reshape(np.shape(gap))
+    delta[volumes <= 0.0] = -np.inf
+    # np.maximum, not np.clip: the same values at a third of the cost on 512 taxels.
+    return np.maximum(delta[:, None] - gaps, 0.0).reshape(np.shape(gap))
+
+
+@functools.cache
+def _counts(n: int) -> np.ndarray:
+    """1, 2, ..., n: the number of taxels in each sorted prefix."""
+    return np.arange(1, n + 1, dtype=float)
 
 
 def blur_matrix(edge: float, corner: float) -> np.ndarray:

@@ -19,7 +19,6 @@ from pathlib import Path
 
 import numpy as np
 import pybullet
-from pybullet_utils import bullet_client
 
 from placing_bt.robot import ARM_JOINTS, TORSO_JOINT, JointLimits, Pose, Robot, TactileFrame
 from placing_bt.scene import TableBox
@@ -35,6 +34,7 @@ from sim_world.handover import (  # noqa: F401 - HandoverSpec/HandoverError/MAX_
 )
 from sim_world.myrmex import MyrmexConfig, MyrmexPads, PadState
 from sim_world.objects import Catalogue, ObjectSpec, load_catalogue
+from sim_world.physics_client import PhysicsClient
 from sim_world.sensor_profiles import (
     DEFAULT_PROFILE,
     UnknownProfile,
@@ -117,7 +117,7 @@ class SimWorld:
         self.seed = seed
         self._rng = np.random.default_rng(seed)
         mode = pybullet.GUI if gui else pybullet.DIRECT
-        self.bullet = bullet_client.BulletClient(connection_mode=mode)
+        self.bullet = PhysicsClient(connection_mode=mode)
         self._urdf = tiago.robot_urdf()
         self.poses = load_placing_poses()
         self._steps = 0
