@@ -267,6 +267,24 @@ def test_coverage_reports_text_and_json(tmp_path: Path,
     assert not nodes["open_gripper"]["ticked"]
 
 
+def test_coverage_refuses_two_plans_of_one_name_before_any_runs(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Their result files would overwrite each other in --out: nothing may be lost."""
+    original = SUITE / "plain_ik_no_solution.toml"
+    copy = tmp_path / "other" / original.name  # a plan is named after its file's stem
+    copy.parent.mkdir()
+    tree = (SUITE / "../../trees/place_cylinder.xml").resolve()
+    copy.write_text(original.read_text().replace('"../../trees/place_cylinder.xml"',
+                                                 f'"{tree}"'))
+    out = tmp_path / "out"
+    code = main(["inject", "--coverage", "--suite", str(original), "--suite", str(copy),
+                 "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "are both named 'plain_ik_no_solution'" in err and str(copy) in err
+    assert not out.exists() or not any(out.iterdir()), "nothing ran"
+
+
 # ============================================================================ pieces
 @pytest.mark.parametrize("text,values,holds", [
     ('{failure_reason} contains "no table"', {"/failure_reason": "x: no table contact"}, True),

@@ -85,8 +85,15 @@ def _cmd_coverage(args: argparse.Namespace) -> int:
     if not plans:
         print("placing-bt inject --coverage: no plans found", file=sys.stderr)
         return 2
+    seen: dict[str, Path] = {}
     for path in plans:
-        load_plan(path)  # every plan is checked before any runs
+        name = load_plan(path).name  # every plan is checked before any runs
+        if name in seen:
+            # Its result and recording would overwrite the first one's in --out.
+            print(f"placing-bt inject --coverage: plans {seen[name]} and {path} are both named "
+                  f"'{name}'; plan names must be unique within a suite", file=sys.stderr)
+            return 2
+        seen[name] = path
 
     def progress(outcome: Outcome) -> None:
         if not args.quiet:
