@@ -67,3 +67,42 @@ def test_weights_of_another_modality_are_refused(tmp_path: Path,
     code, _ = run(tmp_path, "method=placenet-tactile",
                   f"weights={default_weights('placenet-ft')}")
     assert code == 2 and "hold a 'ft' network" in capsys.readouterr().err
+
+
+class _PadsOnly:
+    """A robot stand-in for the estimator's weight choice: only its ``sensor`` attribute."""
+
+    def __init__(self, sensor: str | None) -> None:
+        if sensor is not None:
+            self.sensor = sensor
+
+
+def _placenet_node(robot: object, weights: str = "shipped"):
+    from placing_bt.behaviours.base import Literal
+    from placing_bt.behaviours.estimate import EstimatePlacingNormal
+
+    node = EstimatePlacingNormal(name="estimate", bindings={
+        "method": Literal("placenet-tactile"), "weights": Literal(weights)})
+    node.setup(robot=robot)
+    return node
+
+
+def test_the_shipped_weights_follow_the_robots_sensor_profile() -> None:
+    """A tree that sets the profile itself (not through --set) still gets its weights; a
+    handover that switches the profile switches them at the next estimate."""
+    robot = _PadsOnly("ideal")
+    node = _placenet_node(robot)
+    assert node._estimator_for("placenet-tactile", "shipped").source == \
+        default_weights("placenet-tactile", sensor="ideal")
+    robot.sensor = "realistic"
+    assert node._estimator_for("placenet-tactile", "shipped").source == \
+        default_weights("placenet-tactile")
+
+
+def test_real_pads_get_the_default_weights_and_a_given_file_wins(tmp_path: Path) -> None:
+    node = _placenet_node(_PadsOnly(None))  # a robot that names no simulated profile
+    assert node._estimator_for("placenet-tactile", "shipped").source == \
+        default_weights("placenet-tactile")
+    given = default_weights("placenet-tactile", sensor="ideal")
+    node = _placenet_node(_PadsOnly("realistic"), weights=str(given))
+    assert node._estimator_for("placenet-tactile", str(given)).source == given

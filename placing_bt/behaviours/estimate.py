@@ -14,7 +14,13 @@ from py_trees.common import Status
 
 from placing_bt.behaviours.base import Literal, NodeFailure, PortedBehaviour
 from placing_bt.behaviours.sensing import FrameCollector
-from placing_bt.estimation import METHODS, Estimator, EstimatorError, make_estimator
+from placing_bt.estimation import (
+    METHODS,
+    Estimator,
+    EstimatorError,
+    default_weights,
+    make_estimator,
+)
 from placing_bt.estimation.oracle import OracleEstimator
 from placing_bt.estimation.rotations import angle_between
 from placing_bt.palette import register
@@ -46,6 +52,10 @@ class EstimatePlacingNormal(PortedBehaviour):
       stale tactile frame (a sensor fault), whatever the method.
     - The estimator (and its weights) is built in ``setup``: a bad method or weights file
       fails there, before the first tick.
+    - The shipped PlaceNet weights are those trained on the robot's tactile model: a robot
+      that names a simulated sensor profile (``robot.sensor``, e.g. ``SimWorld``'s) gets that
+      profile's weights, read again when the profile changes (a handover may switch it); a
+      robot without one (real pads) gets the default ones (``models/placenet-*.pt``).
     """
 
     PHASE = "estimation"
@@ -69,7 +79,7 @@ class EstimatePlacingNormal(PortedBehaviour):
     def setup(self, **kwargs: Any) -> None:
         super().setup(**kwargs)
         self._estimator: Estimator | None = None
-        self._estimator_key: tuple[str, str] | None = None
+        self._estimator_key: tuple[str, str, str | None] | None = None
         # Literal (or already --set) method and weights: build now so that a bad weights file
         # stops the run before it starts (exit code 2), not in the middle of a placement.
         if isinstance(self.binding("method"), Literal) or self._resolvable("method"):
@@ -86,7 +96,9 @@ class EstimatePlacingNormal(PortedBehaviour):
         return True
 
     def _estimator_for(self, method: str, weights: str) -> Estimator:
-        if self._estimator is not None and self._estimator_key == (method, weights):
+        profile = self._sensor_profile() if _weights_file(weights) is None else None
+        key = (method, weights, profile)
+        if self._estimator is not None and self._estimator_key == key:
             return self._estimator
         if method not in METHODS:
             raise NodeFailure(f"unknown estimation method '{method}' (known: "
@@ -97,11 +109,24 @@ class EstimatePlacingNormal(PortedBehaviour):
                                                        noise_deg=self.get("noise_deg"),
                                                        seed=self.get("seed"))
             else:
-                estimator = make_estimator(method, _weights_file(weights))
+                estimator = make_estimator(method, self._weights_path(method, weights, profile))
         except EstimatorError as error:
             raise NodeFailure(str(error)) from None
-        self._estimator, self._estimator_key = estimator, (method, weights)
+        self._estimator, self._estimator_key = estimator, key
         return estimator
+
+    def _sensor_profile(self) -> str | None:
+        """The simulated sensor profile the robot names, None for real pads (or no robot)."""
+        profile = getattr(self.robot, "sensor", None) if self.robot is not None else None
+        return profile if isinstance(profile, str) else None
+
+    @staticmethod
+    def _weights_path(method: str, weights: str, profile: str | None) -> str | None:
+        """The weights file to load: the port's own, else the shipped one of ``profile``."""
+        given = _weights_file(weights)
+        if given is not None or profile is None or not method.startswith("placenet-"):
+            return given
+        return str(default_weights(method, sensor=profile))
 
     def start(self) -> None:
         self._samples = FrameCollector()

@@ -19,7 +19,7 @@ import py_trees
 
 from placing_bt import backends, blackboard, interrupts
 from placing_bt.diagnostics import BadInput
-from placing_bt.estimation import DEFAULT_SENSOR, EstimatorError, default_weights
+from placing_bt.estimation import EstimatorError, default_weights
 from placing_bt.runner import Runner, RunResult
 from placing_bt.trees import LoadedTree, TreeError, load_tree
 
@@ -69,12 +69,13 @@ def load(spec: TrialSpec) -> LoadedTree:
     if spec.seed is not None:
         ports.setdefault("seed", str(spec.seed))
     nodes = palette(spec.robot)
-    sensor = ports.get("sensor", DEFAULT_SENSOR)
     method = ports.get("method", "")
-    if method.startswith("placenet-") and not ports.get("weights"):
-        # A PlaceNet's default weights are those trained on the run's sensor profile.
+    if method.startswith("placenet-") and "sensor" in ports and not ports.get("weights"):
+        # A PlaceNet's default weights are those trained on the run's sensor profile; with
+        # --set sensor they are known now, so a missing file stops the run before it starts
+        # (otherwise EstimatePlacingNormal picks them by the robot's profile).
         try:
-            ports["weights"] = str(default_weights(method, sensor=sensor))
+            ports["weights"] = str(default_weights(method, sensor=ports["sensor"]))
         except EstimatorError as error:
             raise BadInput(str(error)) from None
     blackboard.reset()
