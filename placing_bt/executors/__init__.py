@@ -122,7 +122,8 @@ def make_executor(kind: str, *, workers: int | None, address: str | None,
             raise ExecutorError("--address joins a Ray cluster: it needs --executor ray")
         from placing_bt.executors.pool import PoolExecutor
 
-        return PoolExecutor(workers=workers or default_workers(), setup=setup)
+        return PoolExecutor(workers=workers or default_workers(), setup=setup,
+                            max_attempts=max_attempts)
     from placing_bt.executors.ray_executor import RayExecutor
 
     return RayExecutor(workers=workers, address=address, setup=setup,
