@@ -10,7 +10,7 @@ documented semantics in ``test_trycatch_documented_semantics`` instead.
 from __future__ import annotations
 
 import pytest
-from btcpp_oracle import PERIOD_S, Case, btcpp_available, compare, run_ours
+from btcpp_oracle import PERIOD_S, Case, btcpp_available, compare, run_btcpp, run_ours
 
 from placing_bt.behaviours.control import BTCPP_BUILTINS
 
@@ -247,6 +247,23 @@ def test_arithmetic_is_left_associative_as_fixed_in_btcpp() -> None:
     btcpp, ours = compare(case)
     assert ours.statuses == ["SUCCESS"]
     assert btcpp.statuses == ["FAILURE"]  # 9 and 4 there: update this test when BT.CPP is
+
+
+@pytest.mark.parametrize(("code", "refused"), [
+    ("x:=3; x/=2", True), ("x:=3; x+=0.5", True), ("x:=3; x=0.5", True), ("x:=3; x:=0.5", True),
+    ("x:=3; x/=3", False), ("x:=3; x+=1.0", False), ("x:=3; x=2.0", False),
+    ("x:=3.5; x=2", False), ("x:=3.5; x/=2", False),
+])
+def test_an_integer_entry_takes_only_whole_numbers_as_in_btcpp(code: str, refused: bool) -> None:
+    """BT.CPP fixes an entry's type at its first write: a fraction written to an integer entry
+    is an error there (an exception out of the tick) and here (the Script node fails)."""
+    case = Case("int_entry", f'<Sequence><Script code="{code}"/><A/></Sequence>', {"A": "S"}, 1)
+    try:
+        btcpp_refused = run_btcpp(case).statuses != ["SUCCESS"]
+    except RuntimeError:
+        btcpp_refused = True
+    assert btcpp_refused is refused
+    assert (run_ours(case).statuses == ["FAILURE"]) is refused
 
 
 def test_if_then_else_resets_a_failed_condition() -> None:

@@ -64,6 +64,16 @@ def test_assignments() -> None:
     assert values == {"x": 4.0, "y": 3}
 
 
+def test_an_integer_entry_stays_an_integer() -> None:
+    assert evaluate("x := 3; x /= 3")[1] == {"x": 1} and isinstance(
+        evaluate("x := 3; x /= 3")[1]["x"], int)
+    with pytest.raises(ScriptRuntimeError, match="'x' holds an integer and 1.5 is not one"):
+        evaluate("x := 3; x /= 2")
+    with pytest.raises(ScriptRuntimeError, match="holds an integer"):
+        evaluate("x := 3; x := 0.5")
+    assert evaluate("x := 3.5; x = 2")[1] == {"x": 2}  # a float entry takes integers
+
+
 def test_equals_needs_an_existing_entry() -> None:
     with pytest.raises(ScriptRuntimeError, match="needs an existing entry"):
         evaluate("z = 1")

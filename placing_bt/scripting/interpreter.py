@@ -4,7 +4,8 @@ Values are Python ``bool``, ``int``, ``float`` and ``str``; nothing else can be 
 script. Rules (BehaviorTree.CPP's): arithmetic on two numbers; ``+`` and ``..`` join strings;
 comparison of numbers numerically, of strings as text, of a string with a number by the
 string's number; ``&&``/``||``/``!`` take numbers as booleans (non-zero is true); ``:=`` creates
-or overwrites an entry, ``=`` and the compound operators need the entry to exist. A failure
+or overwrites an entry, ``=`` and the compound operators need the entry to exist; an integer
+entry takes only whole numbers (BT.CPP fixes an entry's type at its first write). A failure
 is a ``ScriptRuntimeError`` naming the offset; the node running the script turns it into a
 FAILURE with a reason.
 """
@@ -180,15 +181,27 @@ def _assign(node: Assignment, env: Environment) -> Value:
         raise ScriptRuntimeError(f"'{name}' is an enum value and cannot be assigned",
                                  node.target.offset)
     value = evaluate(node.value, env)
-    if node.operator == ":=":
-        env.write(name, value)
-        return value
-    if not env.exists(name):
+    exists = env.exists(name)
+    if node.operator != ":=" and not exists:
         raise ScriptRuntimeError(f"'{name} {node.operator}' needs an existing entry (use ':=' "
                                  "to create one)", node.target.offset)
-    if node.operator != "=":
-        current = _read(node.target, env)
+    current = _read(node.target, env) if exists else None
+    if node.operator not in (":=", "="):
         compound = Binary(node.operator[0], node.target, node.value, node.target.offset)
         value = _binary(compound, current, value)
+    value = _keep_integer(name, current, value, node)
     env.write(name, value)
+    return value
+
+
+def _keep_integer(name: str, current: Any, value: Value, node: Assignment) -> Value:
+    """BT.CPP fixes an entry's type at its first write: an integer entry takes a number only
+    if it is whole (stored as an integer), e.g. ``x := 3; x /= 3`` but not ``x /= 2``."""
+    if not (isinstance(current, int) and not isinstance(current, bool)):
+        return value
+    if isinstance(value, float):
+        if not value.is_integer():
+            raise ScriptRuntimeError(f"'{name}' holds an integer and {value!r} is not one "
+                                     "(BT.CPP keeps an entry's type)", node.target.offset)
+        return int(value)
     return value
