@@ -72,6 +72,8 @@ def test_an_integer_entry_stays_an_integer() -> None:
     with pytest.raises(ScriptRuntimeError, match="holds an integer"):
         evaluate("x := 3; x := 0.5")
     assert evaluate("x := 3.5; x = 2")[1] == {"x": 2}  # a float entry takes integers
+    # ':=' still overwrites an entry scripts cannot read (here an array)
+    assert evaluate("pose := 1", pose=[0.0, 1.0])[1] == {"pose": 1}
 
 
 def test_equals_needs_an_existing_entry() -> None:

@@ -185,11 +185,11 @@ def _assign(node: Assignment, env: Environment) -> Value:
     if node.operator != ":=" and not exists:
         raise ScriptRuntimeError(f"'{name} {node.operator}' needs an existing entry (use ':=' "
                                  "to create one)", node.target.offset)
-    current = _read(node.target, env) if exists else None
     if node.operator not in (":=", "="):
         compound = Binary(node.operator[0], node.target, node.value, node.target.offset)
-        value = _binary(compound, current, value)
-    value = _keep_integer(name, current, value, node)
+        value = _binary(compound, _read(node.target, env), value)
+    # The raw entry: ':=' may overwrite what scripts cannot read (an array, a pose).
+    value = _keep_integer(name, env.read(name) if exists else None, value, node)
     env.write(name, value)
     return value
 
