@@ -315,15 +315,17 @@ def winkler_compression(gap: np.ndarray, volume: np.ndarray | float) -> np.ndarr
     # The compressed taxels are a prefix of the sorted gaps: the m whose delta exceeds gap m.
     last = (deltas > ordered).sum(axis=1) - 1
     delta = deltas[np.arange(gaps.shape[0]), last]
-    delta[volumes <= 0.0] = -np.inf
+    delta[~(volumes > 0.0)] = -np.inf  # no (or no valid) volume: nothing compressed
     # np.maximum, not np.clip: the same values at a third of the cost on 512 taxels.
     return np.maximum(delta[:, None] - gaps, 0.0).reshape(np.shape(gap))
 
 
 @functools.cache
 def _counts(n: int) -> np.ndarray:
-    """1, 2, ..., n: the number of taxels in each sorted prefix."""
-    return np.arange(1, n + 1, dtype=float)
+    """1, 2, ..., n: the number of taxels in each sorted prefix (shared: read-only)."""
+    counts = np.arange(1, n + 1, dtype=float)
+    counts.setflags(write=False)
+    return counts
 
 
 def blur_matrix(edge: float, corner: float) -> np.ndarray:
