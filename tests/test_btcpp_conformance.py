@@ -253,10 +253,15 @@ def test_arithmetic_is_left_associative_as_fixed_in_btcpp() -> None:
     ("x:=3; x/=2", True), ("x:=3; x+=0.5", True), ("x:=3; x=0.5", True), ("x:=3; x:=0.5", True),
     ("x:=3; x/=3", False), ("x:=3; x+=1.0", False), ("x:=3; x=2.0", False),
     ("x:=3.5; x=2", False), ("x:=3.5; x/=2", False),
+    ("s:='a'; s=1", True), ("s:='a'; s:=2", True), ("s:='a'; s=true", True),
+    ("s:='a'; s='b'", False), ("x:=1; x='a'", True), ("x:=1; x='5'", False),
+    ("y:=1.5; y='z'", True), ("b:=true; b=0.5", True), ("b:=true; b=0", False),
+    ("y:=1.5; y=true", False),
 ])
-def test_an_integer_entry_takes_only_whole_numbers_as_in_btcpp(code: str, refused: bool) -> None:
-    """BT.CPP fixes an entry's type at its first write: a fraction written to an integer entry
-    is an error there (an exception out of the tick) and here (the Script node fails)."""
+def test_an_entry_keeps_its_type_as_in_btcpp(code: str, refused: bool) -> None:
+    """BT.CPP fixes an entry's type at its first write: a fraction into an integer entry, a
+    number into a string entry, a non-number into a number entry are errors there (an
+    exception out of the tick) and here (the Script node fails)."""
     case = Case("int_entry", f'<Sequence><Script code="{code}"/><A/></Sequence>', {"A": "S"}, 1)
     try:
         btcpp_refused = run_btcpp(case).statuses != ["SUCCESS"]

@@ -64,14 +64,19 @@ def test_assignments() -> None:
     assert values == {"x": 4.0, "y": 3}
 
 
-def test_an_integer_entry_stays_an_integer() -> None:
+def test_an_entry_keeps_its_type() -> None:
     assert evaluate("x := 3; x /= 3")[1] == {"x": 1} and isinstance(
         evaluate("x := 3; x /= 3")[1]["x"], int)
-    with pytest.raises(ScriptRuntimeError, match="'x' holds an integer and 1.5 is not one"):
+    with pytest.raises(ScriptRuntimeError, match="'x' holds an integer and 1.5 is not whole"):
         evaluate("x := 3; x /= 2")
     with pytest.raises(ScriptRuntimeError, match="holds an integer"):
         evaluate("x := 3; x := 0.5")
     assert evaluate("x := 3.5; x = 2")[1] == {"x": 2}  # a float entry takes integers
+    with pytest.raises(ScriptRuntimeError, match="'s' holds a string and 1 is not one"):
+        evaluate("s := 'a'; s = 1")
+    with pytest.raises(ScriptRuntimeError, match="holds a number and 'z' does not spell one"):
+        evaluate("x := 1; x = 'z'")
+    assert evaluate("x := 1; x = '5'")[1] == {"x": "5"}  # kept as text, read as 5
     # ':=' still overwrites an entry scripts cannot read (here an array)
     assert evaluate("pose := 1", pose=[0.0, 1.0])[1] == {"pose": 1}
 

@@ -4,8 +4,9 @@ Values are Python ``bool``, ``int``, ``float`` and ``str``; nothing else can be 
 script. Rules (BehaviorTree.CPP's): arithmetic on two numbers; ``+`` and ``..`` join strings;
 comparison of numbers numerically, of strings as text, of a string with a number by the
 string's number; ``&&``/``||``/``!`` take numbers as booleans (non-zero is true); ``:=`` creates
-or overwrites an entry, ``=`` and the compound operators need the entry to exist; an integer
-entry takes only whole numbers (BT.CPP fixes an entry's type at its first write). A failure
+or overwrites an entry, ``=`` and the compound operators need the entry to exist; an entry
+keeps the type of its first write (BT.CPP's rule: a string entry takes strings, a number entry
+strings that spell numbers, an integer entry whole numbers). A failure
 is a ``ScriptRuntimeError`` naming the offset; the node running the script turns it into a
 FAILURE with a reason.
 """
@@ -189,19 +190,41 @@ def _assign(node: Assignment, env: Environment) -> Value:
         compound = Binary(node.operator[0], node.target, node.value, node.target.offset)
         value = _binary(compound, _read(node.target, env), value)
     # The raw entry: ':=' may overwrite what scripts cannot read (an array, a pose).
-    value = _keep_integer(name, env.read(name) if exists else None, value, node)
+    value = _keep_type(name, env.read(name) if exists else None, value, node)
     env.write(name, value)
     return value
 
 
-def _keep_integer(name: str, current: Any, value: Value, node: Assignment) -> Value:
-    """BT.CPP fixes an entry's type at its first write: an integer entry takes a number only
-    if it is whole (stored as an integer), e.g. ``x := 3; x /= 3`` but not ``x /= 2``."""
-    if not (isinstance(current, int) and not isinstance(current, bool)):
+def _keep_type(name: str, current: Any, value: Value, node: Assignment) -> Value:
+    """BT.CPP fixes an entry's type at its first write. A string entry takes only strings; a
+    number or boolean entry takes a string only if it spells a number; an integer (or
+    boolean) entry takes a number only if it is whole (an integer entry stores it as one),
+    e.g. ``x := 3; x /= 3`` but not ``x /= 2``. Entries scripts cannot read are not checked."""
+    def refuse(why: str) -> ScriptRuntimeError:
+        return ScriptRuntimeError(f"'{name}' holds {why} (BT.CPP keeps an entry's type)",
+                                  node.target.offset)
+
+    if isinstance(current, str):
+        if not isinstance(value, str):
+            raise refuse(f"a string and {value!r} is not one")
         return value
-    if isinstance(value, float):
-        if not value.is_integer():
-            raise ScriptRuntimeError(f"'{name}' holds an integer and {value!r} is not one "
-                                     "(BT.CPP keeps an entry's type)", node.target.offset)
+    if not isinstance(current, bool | int | float):
+        return value
+    if isinstance(value, str):
+        if not _spells_number(value):
+            raise refuse(f"a number and {value!r} does not spell one")
+        return value
+    if isinstance(current, int) and isinstance(value, float) and not value.is_integer():
+        kind = "a boolean" if isinstance(current, bool) else "an integer"
+        raise refuse(f"{kind} and {value!r} is not whole")
+    if isinstance(current, int) and not isinstance(current, bool) and isinstance(value, float):
         return int(value)
     return value
+
+
+def _spells_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
