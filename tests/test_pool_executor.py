@@ -85,12 +85,15 @@ def test_a_task_that_kills_every_worker_is_given_up_and_the_others_go_on() -> No
 
 
 def test_a_setup_that_fails_is_an_executor_error_not_a_hang() -> None:
-    pool = PoolExecutor(workers=1, setup=WorkerSetup(function=fail_setup))
+    import multiprocessing
+
+    pool = PoolExecutor(workers=2, setup=WorkerSetup(function=fail_setup))
     started = time.perf_counter()
     with pytest.raises(ExecutorError, match="died during its setup"):
         pool.start()
     pool.close()
     assert time.perf_counter() - started < 60
+    assert multiprocessing.active_children() == [], "no worker is left behind"
 
 
 def crash_on_pca_once(marker: str, function, payload):

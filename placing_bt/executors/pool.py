@@ -88,12 +88,21 @@ class PoolExecutor:
 
     def start(self) -> float:
         started = time.perf_counter()
-        while len(self._pool) < self.workers:
-            self._pool.append(self._spawn())
+        # Launch every missing worker first, then wait for each: their setups run in parallel.
+        launched = [self._launch() for _ in range(self.workers - len(self._pool))]
+        try:
+            for worker in launched:
+                self._pool.append(self._ready(worker))
+        except ExecutorError:
+            for worker in launched:
+                if worker not in self._pool:
+                    worker.process.kill()
+                    worker.process.join()
+                    worker.connection.close()
+            raise
         return time.perf_counter() - started
 
-    def _spawn(self) -> _Worker:
-        """A new worker process, returned once its setup ran (it answers READY)."""
+    def _launch(self) -> _Worker:
         import multiprocessing
 
         context = multiprocessing.get_context("spawn")
@@ -101,14 +110,18 @@ class PoolExecutor:
         process = context.Process(target=_serve, args=(child, self._setup), daemon=True)
         process.start()
         child.close()
-        try:
-            kind, _ = parent.recv()
-        except EOFError:
-            process.join()
-            raise ExecutorError(f"a pool worker died during its setup (exit code "
-                                f"{process.exitcode}); see its output above") from None
-        assert kind == READY
         return _Worker(process=process, connection=parent)
+
+    def _ready(self, worker: _Worker) -> _Worker:
+        """``worker`` once its setup ran (it answers READY); ExecutorError if it died."""
+        try:
+            kind, _ = worker.connection.recv()
+        except EOFError:
+            worker.process.join()
+            raise ExecutorError(f"a pool worker died during its setup (exit code "
+                                f"{worker.process.exitcode}); see its output above") from None
+        assert kind == READY
+        return worker
 
     def run(self, function: Callable[[Any], Any], tasks: Sequence[Task]) -> Iterator[Event]:
         if not tasks:
@@ -158,7 +171,7 @@ class PoolExecutor:
 
     def _replace(self, worker: _Worker) -> None:
         worker.connection.close()
-        fresh = self._spawn()
+        fresh = self._ready(self._launch())
         worker.process, worker.connection, worker.task = fresh.process, fresh.connection, None
 
     def describe(self) -> dict[str, Any]:
