@@ -83,13 +83,18 @@ def test_size_scale_refuses_a_mesh() -> None:
         varied_size(mesh, 2.0, np.random.default_rng(0))
 
 
+def varied_twice_and_nominal(plain: CollectionPlan, **variation: float
+                             ) -> tuple[dict, dict, dict]:
+    """The collection with ``variation`` twice (the same seed) and without it."""
+    varied = replace(plain, **variation)
+    return (collect(varied, workers=1, progress=False),
+            collect(varied, workers=1, progress=False), collect(plain, workers=1, progress=False))
+
+
 def test_size_scaled_collection_varies_the_images_and_is_seed_stable() -> None:
-    plain = CollectionPlan(objects=("cuboid",), samples_per_object=3, seed=8)
-    scaled = replace(plain, size_scale=2.5)
-    first = collect(scaled, workers=1, progress=False)
-    again = collect(scaled, workers=1, progress=False)
+    first, again, nominal = varied_twice_and_nominal(
+        CollectionPlan(objects=("cuboid",), samples_per_object=3, seed=8), size_scale=2.5)
     np.testing.assert_array_equal(first["tactile"], again["tactile"])
-    nominal = collect(plain, workers=1, progress=False)
     assert not np.array_equal(first["tactile"], nominal["tactile"])
 
 
@@ -129,12 +134,9 @@ def test_no_dynamics_variation_keeps_the_object_and_the_draws() -> None:
 
 
 def test_mass_varied_collection_changes_the_held_load_and_is_seed_stable() -> None:
-    plain = CollectionPlan(objects=("cylinder",), samples_per_object=2, seed=5)
-    heavy = replace(plain, mass_scale=3.0)
-    first = collect(heavy, workers=1, progress=False)
-    again = collect(heavy, workers=1, progress=False)
+    first, again, nominal = varied_twice_and_nominal(
+        CollectionPlan(objects=("cylinder",), samples_per_object=2, seed=5), mass_scale=3.0)
     np.testing.assert_array_equal(first["wrench"], again["wrench"])
-    nominal = collect(plain, workers=1, progress=False)
     # The wrist F/T carries the object's weight: a different mass shows in the force.
     assert not np.allclose(first["wrench"][:, :3], nominal["wrench"][:, :3], atol=0.05)
 

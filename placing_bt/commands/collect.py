@@ -91,7 +91,7 @@ def varied_size(spec: ObjectSpec, scale: float, rng: np.random.Generator) -> Obj
     them): only the geometry the pads see and the hand holds changes."""
     if scale == 1.0:
         return spec
-    factors = np.exp(rng.uniform(-np.log(scale), np.log(scale), size=3))
+    factors = _log_uniform(rng, scale, size=3)
     x, y, z = (float(v) for v in np.asarray(spec.size) * factors)
     if spec.shape == "cylinder":
         radius = min(spec.radius * float(factors[0]), MAX_GRASP_WIDTH / 2)
@@ -110,17 +110,18 @@ def varied_dynamics(spec: ObjectSpec, plan: CollectionPlan,
     feels changes: how hard the object hangs in the grip, how easily it turns, its torque."""
     changes: dict[str, Any] = {}
     if plan.mass_scale != 1.0:
-        changes["mass"] = spec.mass * _log_uniform(rng, plan.mass_scale)
+        changes["mass"] = spec.mass * float(_log_uniform(rng, plan.mass_scale))
     if plan.friction_scale != 1.0:
-        changes["friction"] = spec.friction * _log_uniform(rng, plan.friction_scale)
+        changes["friction"] = spec.friction * float(_log_uniform(rng, plan.friction_scale))
     if plan.com_shift > 0.0:
         x, y, z = spec.com_offset
         changes["com_offset"] = (x, y, z + float(rng.uniform(-plan.com_shift, plan.com_shift)))
     return replace(spec, **changes) if changes else spec
 
 
-def _log_uniform(rng: np.random.Generator, scale: float) -> float:
-    return float(np.exp(rng.uniform(-np.log(scale), np.log(scale))))
+def _log_uniform(rng: np.random.Generator, scale: float, size: int | None = None) -> Any:
+    """A factor (or ``size`` factors) drawn log-uniformly in [1/scale, scale]."""
+    return np.exp(rng.uniform(-np.log(scale), np.log(scale), size=size))
 
 
 def collect_sample(plan: CollectionPlan, index: int, name: str) -> dict[str, np.ndarray]:

@@ -88,6 +88,16 @@ class Abandoned:
 Event = Finished | Retried | Abandoned
 
 
+def worker_death(task: Task, deaths: dict[str, int], *, max_attempts: int,
+                 reason: str) -> Retried | Abandoned:
+    """Count one more worker death on ``task`` in ``deaths``: ``Retried`` (the caller queues
+    it again) until it has killed ``max_attempts`` workers, then ``Abandoned``."""
+    deaths[task.id] = deaths.get(task.id, 0) + 1
+    if deaths[task.id] >= max_attempts:
+        return Abandoned(task=task, attempts=deaths[task.id], reason=reason)
+    return Retried(task=task, attempt=deaths[task.id], reason=reason)
+
+
 class Executor(Protocol):
     """Start once, ``run`` any number of times, ``close`` once (also as a context manager)."""
 

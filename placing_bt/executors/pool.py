@@ -26,13 +26,13 @@ from typing import Any
 
 from placing_bt.executors import (
     DEFAULT_MAX_ATTEMPTS,
-    Abandoned,
     Event,
     ExecutorError,
     Finished,
     Retried,
     Task,
     WorkerSetup,
+    worker_death,
 )
 
 READY = "ready"
@@ -164,10 +164,7 @@ class PoolExecutor:
         reason = (f"worker pid {worker.process.pid} died running it (exit code "
                   f"{worker.process.exitcode})")
         self._replace(worker)
-        deaths[task.id] = deaths.get(task.id, 0) + 1
-        if deaths[task.id] >= self._max_attempts:
-            return Abandoned(task=task, attempts=deaths[task.id], reason=reason)
-        return Retried(task=task, attempt=deaths[task.id], reason=reason)
+        return worker_death(task, deaths, max_attempts=self._max_attempts, reason=reason)
 
     def _replace(self, worker: _Worker) -> None:
         worker.connection.close()

@@ -45,13 +45,13 @@ from typing import Any
 
 from placing_bt.executors import (
     DEFAULT_MAX_ATTEMPTS,
-    Abandoned,
     Event,
     ExecutorError,
     Finished,
     Retried,
     Task,
     WorkerSetup,
+    worker_death,
 )
 
 RAY_EXTRA = "pip install -e '.[ray]' (ray==2.60.1)"
@@ -293,19 +293,17 @@ class RayExecutor:
             raise error.cause if isinstance(error.cause, BaseException) else error from None
         except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError,
                 ray.exceptions.ObjectLostError) as error:
-            deaths = books.deaths.get(task.id, 0) + 1
-            books.deaths[task.id] = deaths
             reason = f"worker pid {slot.pid} died running it ({type(error).__name__})"
             try:
                 ray.kill(slot.actor, no_restart=True)
             except Exception:  # noqa: BLE001 - it is dead already
                 pass
             self._spawn(books, slot)
-            if deaths >= self._max_attempts:
-                yield Abandoned(task=task, attempts=deaths, reason=reason)
-            else:
+            event = worker_death(task, books.deaths, max_attempts=self._max_attempts,
+                                 reason=reason)
+            if isinstance(event, Retried):
                 books.queue.appendleft(task)  # next idle actor: a live one, never the dead one
-                yield Retried(task=task, attempt=deaths, reason=reason)
+            yield event
             return
         slot.tasks_run += 1
         books.idle.append(slot)
