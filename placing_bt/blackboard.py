@@ -1,8 +1,10 @@
 """The typed blackboard schema: every well-known key, its type and who writes it.
 
-Nodes write through their output ports; a write to a key named here is checked against its
-type (shape, finiteness), so a NaN estimate or a wrongly shaped matrix fails at the node that
-wrote it, not three phases later. Keys not listed here are free-form (user trees may add them).
+Nodes write through their output ports; every write is checked against the bounds of a value
+(``value_bounds``: 64-bit integers, strings of at most 1 MiB), and a write to a key named here
+against its type (shape, finiteness), so a NaN estimate or a wrongly shaped matrix fails at the
+node that wrote it, not three phases later. Keys not listed here are free-form (user trees may
+add them).
 
 Two keys live at the root of the blackboard, outside every subtree scope:
 ``/failure_reason`` (the last failure: "node/path: why") and ``/failures`` (all of them, in order).
@@ -15,6 +17,8 @@ from typing import Any
 
 import numpy as np
 import py_trees
+
+from placing_bt import value_bounds
 
 FAILURE_REASON = "/failure_reason"
 FAILURES = "/failures"
@@ -67,7 +71,12 @@ def leaf_name(key: str) -> str:
 
 
 def validate(key: str, value: Any) -> Any:
-    """Check ``value`` against the schema entry of ``key`` (by its leaf name); return it."""
+    """Check ``value`` against the bounds of every value (64-bit integers, strings of at most
+    ``value_bounds.MAX_STRING_CHARS`` characters) and against the schema entry of ``key`` (by
+    its leaf name); return it."""
+    out_of_bounds = value_bounds.problem(value)
+    if out_of_bounds:
+        raise BlackboardTypeError(f"blackboard key '{key}': {out_of_bounds}")
     spec = SCHEMA.get(leaf_name(key))
     if spec is None or value is None:
         return value

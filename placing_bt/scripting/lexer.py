@@ -7,8 +7,11 @@ access, which the language does not have).
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
+
+from placing_bt.value_bounds import INT64_MAX
 
 MAX_SCRIPT_CHARS = 65_536  # a script is a line or two; a megabyte is an attack or a mistake
 
@@ -90,8 +93,19 @@ def _next_token(text: str, position: int) -> Token:
 
 
 def _number_token(text: str, position: int) -> Token:
+    """An integer literal is a 64-bit integer, as in BT.CPP (which refuses a larger one at
+    load); its digits are counted before they are converted, so no huge number is made."""
     if text[:2].lower() == "0x":
-        return Token("number", text, position, int(text, 16))
-    if any(mark in text for mark in ".eE"):
-        return Token("number", text, position, float(text))
-    return Token("number", text, position, int(text))
+        digits, base, most = text[2:].lstrip("0"), 16, 16
+    elif any(mark in text for mark in ".eE"):
+        value = float(text)
+        if not math.isfinite(value):
+            raise ScriptError(f"number {text[:24]!r} is not a finite double", position)
+        return Token("number", text, position, value)
+    else:
+        digits, base, most = text.lstrip("0"), 10, 19
+    if len(digits) > most or int(digits or "0", base) > INT64_MAX:
+        shown = text if len(text) <= 24 else f"{text[:20]}... ({len(text)} characters)"
+        raise ScriptError(f"integer {shown} is outside the 64-bit range (at most {INT64_MAX})",
+                          position)
+    return Token("number", text, position, int(digits or "0", base))
