@@ -173,9 +173,7 @@ SCRIPT_CASES: list[Case] = [
          '<Sequence><Script code="a:=5/2; b:=1+2*3; c:=(10-3)-2; d:=-3; e:=0x10; f:=2.5e1"/>'
          '<ScriptCondition code="a==2.5 &amp;&amp; b==7 &amp;&amp; c==5 &amp;&amp; d==-3"/>'
          '<ScriptCondition code="e==16 &amp;&amp; f==25"/><A/></Sequence>', {"A": "S"}, 1),
-    Case("script_logic_precedence",
-         '<Sequence><ScriptCondition code="!(true || false &amp;&amp; false)"/><A/></Sequence>',
-         {"A": "S"}, 1),
+    # && over || (4.10's precedence, where 4.8.2 differs): test_btcpp_script_conformance.py
     Case("script_comparisons",
          '<Sequence><ScriptCondition code="1 &lt; 2 &amp;&amp; 2 &lt;= 2 &amp;&amp; 3 &gt; 2 '
          '&amp;&amp; 3 &gt;= 3 &amp;&amp; 1 != 2"/><ScriptCondition code="\'3\' == 3"/>'
@@ -255,7 +253,7 @@ def test_arithmetic_is_left_associative_as_fixed_in_btcpp() -> None:
     ("x:=3.5; x=2", False), ("x:=3.5; x/=2", False),
     ("s:='a'; s=1", True), ("s:='a'; s:=2", True), ("s:='a'; s=true", True),
     ("s:='a'; s='b'", False), ("x:=1; x='a'", True), ("x:=1; x='5'", False),
-    ("y:=1.5; y='z'", True), ("b:=true; b=0.5", True), ("b:=true; b=0", False),
+    ("y:=1.5; y='z'", True), ("b:=true; b=0", False),  # b=0.5: 4.10, script conformance
     ("y:=1.5; y=true", False),
 ])
 def test_an_entry_keeps_its_type_as_in_btcpp(code: str, refused: bool) -> None:

@@ -51,7 +51,7 @@ def evaluate(text: str, **values: object) -> tuple[object, dict[str, object]]:
 @pytest.mark.parametrize(("text", "expected"), [
     ("1 + 2 * 3", 7), ("(1 + 2) * 3", 9), ("10 - 3 - 2", 5), ("8 / 4 / 2", 1.0),
     ("5 / 2", 2.5), ("-3 + 1", -2), ("0x10", 16), ("2.5e1", 25.0), ("!true", False),
-    ("true || false && false", False), ("1 < 2 && 2 <= 2", True), ("'3' == 3", True),
+    ("true || false && false", True), ("1 < 2 && 2 <= 2", True), ("'3' == 3", True),
     ("'ab' + 'cd'", "abcd"), ("'x' .. 'y'", "xy"), ("1 == 1 ? 'yes' : 'no'", "yes"),
     ("(5 & 3) | 8", 9), ("5 ^ 3", 6), ("~0", -1), ("RED + BLUE", 3), ("'b' > 'a'", True),
 ])

@@ -15,7 +15,7 @@ import py_trees
 
 from placing_bt import blackboard
 from placing_bt.behaviours.base import Binding, Literal, NodeFailure
-from placing_bt.scripting import Program, ScriptRuntimeError, run, truth
+from placing_bt.scripting import Program, ScriptRuntimeError, run, to_bool
 
 
 class BoundScript:
@@ -63,9 +63,11 @@ class BoundScript:
                               ) from None
 
     def condition(self) -> bool:
+        """The script's value cast to bool as BT.CPP casts it (``2`` and ``'true'`` are not
+        booleans: NodeFailure with the reason)."""
         value = self.execute()
         try:
-            return truth(value)
+            return to_bool(value)
         except ScriptRuntimeError as error:
             raise NodeFailure(f"script '{self.text}': {error}") from None
 

@@ -1,17 +1,25 @@
 """BehaviorTree.CPP's script language: parsed into an AST, interpreted on the blackboard.
 
 ``compile_script(text)`` tokenizes and parses (``lexer``, ``parser``, ``syntax``); errors are a
-``ScriptError`` with the offset of the problem, raised when the tree is loaded. ``run`` and
-``truth`` (``interpreter``) evaluate it. Nothing is ever handed to Python's ``eval``/``exec``:
-the AST has no call, attribute or index node, so a script reaches only blackboard entries.
+``ScriptError`` with the offset of the problem, raised when the tree is loaded. ``run``
+(``interpreter``) evaluates it; ``to_bool`` casts a condition's value as BT.CPP does. Nothing
+is ever handed to Python's ``eval``/``exec``: the AST has no call, attribute or index node, so
+a script reaches only blackboard entries.
 """
 
-from placing_bt.scripting.interpreter import Environment, ScriptRuntimeError, run, truth
+from placing_bt.scripting.interpreter import (
+    Environment,
+    ScriptRuntimeError,
+    run,
+    to_bool,
+    truth,
+)
 from placing_bt.scripting.lexer import MAX_SCRIPT_CHARS, ScriptError
 from placing_bt.scripting.parser import MAX_DEPTH, parse
 from placing_bt.scripting.syntax import Program
+from placing_bt.value_bounds import MAX_STRING_CHARS
 
 compile_script = parse
 
-__all__ = ["MAX_DEPTH", "MAX_SCRIPT_CHARS", "Environment", "Program", "ScriptError",
-           "ScriptRuntimeError", "compile_script", "run", "truth"]
+__all__ = ["MAX_DEPTH", "MAX_SCRIPT_CHARS", "MAX_STRING_CHARS", "Environment", "Program",
+           "ScriptError", "ScriptRuntimeError", "compile_script", "run", "to_bool", "truth"]

@@ -1,25 +1,43 @@
 """Evaluate a parsed script on an environment (the blackboard as a node's scope sees it).
 
 Values are Python ``bool``, ``int``, ``float`` and ``str``; nothing else can be made by a
-script. Rules (BehaviorTree.CPP's): arithmetic on two numbers; ``+`` and ``..`` join strings;
-comparison of numbers numerically, of strings as text, of a string with a number by the
-string's number; ``&&``/``||``/``!`` take numbers as booleans (non-zero is true); ``:=`` creates
-or overwrites an entry, ``=`` and the compound operators need the entry to exist; an entry
-keeps the type of its first write (BT.CPP's rule: a string entry takes strings, a number entry
-strings that spell numbers, an integer entry whole numbers). A failure
-is a ``ScriptRuntimeError`` naming the offset; the node running the script turns it into a
-FAILURE with a reason.
+script. The rules are BehaviorTree.CPP 4.10's (include/behaviortree_cpp/scripting/operators.hpp):
+
+- numbers are booleans, integers and doubles; arithmetic (``+ - * /``, prefix ``-``) and the
+  bitwise operators (``& | ^ ~``, on whole numbers) compute in doubles, as BT.CPP does, so
+  ``1 + 1`` is ``2.0``; an integer beyond 2**53 that would lose precision as a double is an
+  error; a string is never a number in arithmetic (``'12' + 1`` is an error), ``+`` of two
+  strings joins them;
+- ``..`` joins two strings, or a string and a number (an integer as its digits, a double as
+  C's ``%f``: ``'n=' .. 3`` is ``'n=3'``, ``'x=' .. 2.5`` is ``'x=2.500000'``);
+- comparisons chain (``3 < 2 < 1`` is false); numbers compare as doubles, ``==`` and ``!=``
+  within float epsilon (``0.1 + 0.2 == 0.3``); strings compare as text; a string and a number
+  by the string's number ("true" and "false" are 1 and 0, enum names their values);
+- ``&&``, ``||`` and ``!`` take numbers: a double is true when non-zero, an integer must be 0
+  or 1 (BT.CPP's "Implicit casting to bool is not allowed"); both sides of ``&&`` and ``||``
+  are evaluated, as in BT.CPP;
+- ``:=`` creates or overwrites an entry, ``=`` and the compound operators need the entry to
+  exist; an entry keeps the type of its first write (a string entry takes strings, a number
+  entry strings that spell numbers, an integer entry whole numbers, a boolean entry numbers,
+  since 4.10's ``true`` is the double 1.0);
+- values stay within ``value_bounds`` (64-bit integers, strings of ``MAX_STRING_CHARS``).
+
+A failure is a ``ScriptRuntimeError`` naming the offset; the node running the script turns it
+into a FAILURE with a reason. Left-deep chains are evaluated in a loop, not by recursion.
 """
 
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
 from typing import Any, Protocol
 
+from placing_bt import value_bounds
 from placing_bt.scripting.syntax import (
     Assignment,
     Binary,
+    Comparison,
     Constant,
     Expression,
     Program,
@@ -29,6 +47,11 @@ from placing_bt.scripting.syntax import (
 )
 
 Value = bool | int | float | str
+Number = bool | int | float
+
+FLOAT_EPSILON = 2.0 ** -23  # C++'s std::numeric_limits<float>::epsilon(), BT.CPP's IsSame
+MAX_EXACT_INTEGER = 2 ** 53 - 1  # the largest integer BT.CPP converts to a double
+_NUMBER_TEXT = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 
 
 class ScriptRuntimeError(RuntimeError):
@@ -56,7 +79,7 @@ def run(program: Program, env: Environment) -> Value:
 
 
 def truth(value: Any) -> bool:
-    """A script value as a condition (BT.CPP casts numbers and "true"/"false" strings)."""
+    """A ternary's condition: a number is true when non-zero; "true"/"false" strings too."""
     if isinstance(value, bool):
         return value
     if isinstance(value, int | float):
@@ -70,6 +93,24 @@ def truth(value: Any) -> bool:
     raise ScriptRuntimeError(f"{value!r} is not a boolean")
 
 
+def to_bool(value: Any, offset: int = 0) -> bool:
+    """A value as BT.CPP casts it to bool (a ScriptCondition's or a pre-condition's result, an
+    operand of ``&&``/``||``): a double is true when non-zero, an integer must be 0 or 1, a
+    string is not a boolean."""
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, float):
+        return value != 0.0
+    if isinstance(value, int):
+        if value not in (0, 1):
+            raise ScriptRuntimeError(f"{value} is not a boolean: Implicit casting to bool is not "
+                                     "allowed (only the integers 0 and 1 are booleans)", offset)
+        return value == 1
+    if isinstance(value, str):
+        raise ScriptRuntimeError(f"{_show(value)}: a string is not a boolean", offset)
+    raise ScriptRuntimeError(f"a {type(value).__name__} is not a boolean", offset)
+
+
 def evaluate(node: Expression, env: Environment) -> Value:
     if isinstance(node, Constant):
         return node.value
@@ -78,15 +119,29 @@ def evaluate(node: Expression, env: Environment) -> Value:
     if isinstance(node, Unary):
         return _unary(node, evaluate(node.operand, env))
     if isinstance(node, Binary):
-        if node.operator in ("&&", "||"):
-            return _logic(node, env)
-        return _binary(node, evaluate(node.left, env), evaluate(node.right, env))
+        return _chain(node, env)
+    if isinstance(node, Comparison):
+        return _comparison(node, env)
     if isinstance(node, Ternary):
         branch = node.if_true if truth(evaluate(node.condition, env)) else node.if_false
         return evaluate(branch, env)
     if isinstance(node, Assignment):
         return _assign(node, env)
     raise ScriptRuntimeError(f"unknown syntax {type(node).__name__}")
+
+
+def _chain(node: Binary, env: Environment) -> Value:
+    """A left-deep chain (``1 + 1 + ... + 1``) in a loop: the leftmost operand first, then each
+    operator with its right operand, so a long chain needs no Python stack."""
+    spine: list[Binary] = []
+    current: Expression = node
+    while isinstance(current, Binary):
+        spine.append(current)
+        current = current.left
+    value = evaluate(current, env)
+    for link in reversed(spine):
+        value = _binary(link, value, evaluate(link.right, env))
+    return value
 
 
 def _read(node: Variable, env: Environment) -> Value:
@@ -101,56 +156,64 @@ def _read(node: Variable, env: Environment) -> Value:
                              "scripts cannot use", node.offset)
 
 
-def _number(value: Value, node: Unary | Binary) -> int | float:
-    if isinstance(value, bool):
-        return int(value)
-    if isinstance(value, int | float):
-        return value
-    try:
-        number = float(value)
-    except ValueError:
-        raise ScriptRuntimeError(f"'{node.operator}' needs numbers, got {value!r}",
-                                 node.offset) from None
-    return int(number) if number.is_integer() and "." not in value else number
+def _is_number(value: Value) -> bool:
+    return isinstance(value, bool | int | float)
+
+
+def _double(value: Number, offset: int) -> float:
+    """A number as BT.CPP's double: an integer beyond 2**53 - 1 would lose precision."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > MAX_EXACT_INTEGER:
+        raise ScriptRuntimeError(f"the integer {value} loses precision as a double (BT.CPP "
+                                 f"converts integers up to {MAX_EXACT_INTEGER})", offset)
+    return float(value)
+
+
+def _integer(value: Number, operator: str, offset: int) -> int:
+    """A whole number for a bitwise operator (BT.CPP casts it to int64_t)."""
+    if isinstance(value, float):
+        if not value.is_integer():
+            raise ScriptRuntimeError(f"'{operator}' needs whole numbers, got {value!r}", offset)
+        if not value_bounds.INT64_MIN <= value <= value_bounds.INT64_MAX:
+            raise ScriptRuntimeError(f"'{operator}': {value!r} is outside the 64-bit integer "
+                                     "range", offset)
+    return int(value)
 
 
 def _unary(node: Unary, value: Value) -> Value:
+    if not _is_number(value):
+        raise ScriptRuntimeError(f"'{node.operator}' needs a number, got {_show(value)}",
+                                 node.offset)
     if node.operator == "!":
-        return not truth(value)
-    number = _number(value, node)
+        return not _double(value, node.offset)  # type: ignore[arg-type]
     if node.operator == "-":
-        return -number
-    if isinstance(number, float):
-        raise ScriptRuntimeError("'~' needs an integer", node.offset)
-    return ~number
-
-
-def _logic(node: Binary, env: Environment) -> bool:
-    left = truth(evaluate(node.left, env))
-    if node.operator == "&&":
-        return left and truth(evaluate(node.right, env))
-    return left or truth(evaluate(node.right, env))
+        return -_double(value, node.offset)  # type: ignore[arg-type]
+    if isinstance(value, float) and not (value_bounds.INT64_MIN <= value
+                                         <= value_bounds.INT64_MAX):
+        raise ScriptRuntimeError("'~': the number is outside the 64-bit integer range",
+                                 node.offset)
+    return float(~int(value))  # BT.CPP truncates a double to int64_t here
 
 
 def _binary(node: Binary, left: Value, right: Value) -> Value:
     operator = node.operator
     if operator == "..":
-        if not (isinstance(left, str) and isinstance(right, str)):
-            raise ScriptRuntimeError("'..' joins two strings", node.offset)
-        return left + right
-    if operator in ("==", "!=", "<", "<=", ">", ">="):
-        return _compare(node, left, right)
+        return _concatenate(node, left, right)
     if operator == "+" and isinstance(left, str) and isinstance(right, str):
-        return left + right
-    a, b = _number(left, node), _number(right, node)
+        return _bounded_string(left + right, node.offset)
+    if not (_is_number(left) and _is_number(right)):
+        extra = " or two strings" if operator == "+" else ""
+        raise ScriptRuntimeError(f"'{operator}' needs two numbers{extra}, got {_show(left)} and "
+                                 f"{_show(right)}", node.offset)
+    if operator in ("&&", "||"):
+        a, b = to_bool(left, node.offset), to_bool(right, node.offset)
+        return (a and b) if operator == "&&" else (a or b)
     if operator in ("&", "|", "^"):
-        if isinstance(a, float) or isinstance(b, float):
-            raise ScriptRuntimeError(f"'{operator}' needs integers", node.offset)
-        return {"&": a & b, "|": a | b, "^": a ^ b}[operator]
-    return _arithmetic(node, a, b)
+        i, j = (_integer(value, operator, node.offset) for value in (left, right))  # type: ignore[arg-type]
+        return float({"&": i & j, "|": i | j, "^": i ^ j}[operator])
+    return _arithmetic(node, _double(left, node.offset), _double(right, node.offset))  # type: ignore[arg-type]
 
 
-def _arithmetic(node: Binary, a: int | float, b: int | float) -> int | float:
+def _arithmetic(node: Binary, a: float, b: float) -> float:
     if node.operator == "+":
         result = a + b
     elif node.operator == "-":
@@ -161,19 +224,72 @@ def _arithmetic(node: Binary, a: int | float, b: int | float) -> int | float:
         if b == 0:
             raise ScriptRuntimeError("division by zero", node.offset)
         result = a / b
-    if isinstance(result, float) and not math.isfinite(result):
+    if not math.isfinite(result):
         raise ScriptRuntimeError("the result is not a finite number", node.offset)
     return result
 
 
-def _compare(node: Binary, left: Value, right: Value) -> bool:
+def _concatenate(node: Binary, left: Value, right: Value) -> str:
+    if not (isinstance(left, str) or isinstance(right, str)):
+        raise ScriptRuntimeError(f"'..' joins a string with a string or a number, got "
+                                 f"{_show(left)} and {_show(right)}", node.offset)
+    return _bounded_string(_as_text(left) + _as_text(right), node.offset)
+
+
+def _as_text(value: Value) -> str:
+    """A value as BT.CPP's std::to_string writes it: integers plain, doubles as "%f" (4.10's
+    booleans are the doubles 1.0 and 0.0)."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, int) and not isinstance(value, bool):
+        return str(value)
+    return f"{float(value):f}"
+
+
+def _bounded_string(text: str, offset: int) -> str:
+    problem = value_bounds.problem(text)
+    if problem:
+        raise ScriptRuntimeError(problem, offset)
+    return text
+
+
+def _comparison(node: Comparison, env: Environment) -> bool:
+    left = evaluate(node.operands[0], env)
+    for operator, offset, operand in zip(node.operators, node.offsets, node.operands[1:],
+                                         strict=True):
+        right = evaluate(operand, env)
+        if not _compare(operator, offset, left, right, env):
+            return False
+        left = right
+    return True
+
+
+def _compare(operator: str, offset: int, left: Value, right: Value, env: Environment) -> bool:
     if isinstance(left, str) and isinstance(right, str):
         a: Any = left
         b: Any = right
     else:
-        a, b = _number(left, node), _number(right, node)
+        a, b = (_comparable(value, operator, offset, env) for value in (left, right))
+        if operator in ("==", "!="):
+            same = abs(a - b) <= FLOAT_EPSILON
+            return same if operator == "==" else not same
     return {"==": a == b, "!=": a != b, "<": a < b, "<=": a <= b, ">": a > b,
-            ">=": a >= b}[node.operator]
+            ">=": a >= b}[operator]
+
+
+def _comparable(value: Value, operator: str, offset: int, env: Environment) -> float:
+    """A number, or a string compared with one: "true"/"false", an enum name, or a number's
+    text (BT.CPP's StringToDouble)."""
+    if not isinstance(value, str):
+        return _double(value, offset)
+    if value in ("true", "false"):
+        return 1.0 if value == "true" else 0.0
+    if value in env.enums:
+        return float(env.enums[value])
+    if _NUMBER_TEXT.fullmatch(value):
+        return float(value)
+    raise ScriptRuntimeError(f"'{operator}' cannot compare the string {_show(value)} with a "
+                             "number", offset)
 
 
 def _assign(node: Assignment, env: Environment) -> Value:
@@ -191,35 +307,45 @@ def _assign(node: Assignment, env: Environment) -> Value:
         value = _binary(compound, _read(node.target, env), value)
     # The raw entry: ':=' may overwrite what scripts cannot read (an array, a pose).
     value = _keep_type(name, env.read(name) if exists else None, value, node)
+    problem = value_bounds.problem(value)
+    if problem:
+        raise ScriptRuntimeError(f"'{name}': {problem}", node.target.offset)
     env.write(name, value)
     return value
 
 
 def _keep_type(name: str, current: Any, value: Value, node: Assignment) -> Value:
     """BT.CPP fixes an entry's type at its first write. A string entry takes only strings; a
-    number or boolean entry takes a string only if it spells a number; an integer (or
-    boolean) entry takes a number only if it is whole (an integer entry stores it as one),
-    e.g. ``x := 3; x /= 3`` but not ``x /= 2``. Entries scripts cannot read are not checked."""
+    number entry takes a string only if it spells a number; an integer entry takes a number
+    only if it is whole and within 64 bits (and stores it as an integer), e.g.
+    ``x := 3; x /= 3`` but not ``x /= 2``; a double entry stores numbers as doubles; a boolean
+    entry takes any number (4.10's ``true`` is the double 1.0, so ``b := true; b = 0.5``
+    holds). Entries scripts cannot read are not checked."""
     def refuse(why: str) -> ScriptRuntimeError:
         return ScriptRuntimeError(f"'{name}' holds {why} (BT.CPP keeps an entry's type)",
                                   node.target.offset)
 
     if isinstance(current, str):
         if not isinstance(value, str):
-            raise refuse(f"a string and {value!r} is not one")
+            raise refuse(f"a string and {_show(value)} is not one")
         return value
     if not isinstance(current, bool | int | float):
         return value
     if isinstance(value, str):
         if not _spells_number(value):
-            raise refuse(f"a number and {value!r} does not spell one")
+            raise refuse(f"a number and {_show(value)} does not spell one")
         return value
-    if isinstance(current, int) and isinstance(value, float) and not value.is_integer():
-        kind = "a boolean" if isinstance(current, bool) else "an integer"
-        raise refuse(f"{kind} and {value!r} is not whole")
-    if isinstance(current, int) and not isinstance(current, bool) and isinstance(value, float):
+    if isinstance(current, bool):
+        return value
+    if isinstance(current, float):
+        return float(value)
+    if isinstance(value, float):
+        if not value.is_integer():
+            raise refuse(f"an integer and {value!r} is not whole")
+        if not value_bounds.INT64_MIN <= value <= value_bounds.INT64_MAX:
+            raise refuse(f"an integer and {value!r} is outside the 64-bit integer range")
         return int(value)
-    return value
+    return int(value)
 
 
 def _spells_number(text: str) -> bool:
@@ -228,3 +354,11 @@ def _spells_number(text: str) -> bool:
     except ValueError:
         return False
     return True
+
+
+def _show(value: Value) -> str:
+    """A value for a message: a long string is cut (a reason must stay readable)."""
+    text = repr(value)
+    if len(text) <= 60:
+        return text
+    return f"{text[:50]}... ({len(text)} characters)"

@@ -1,10 +1,15 @@
 """Script text -> ``Program``: a recursive-descent parser of BehaviorTree.CPP's script grammar.
 
-Precedence, loosest first (as BT.CPP's grammar): assignment (``:=``, ``=``, ``+=``, ``-=``,
-``*=``, ``/=``; right to left), ternary ``c ? a : b``, logic ``&&`` ``||`` (one level, left to
-right, as in BT.CPP), comparison ``== != < <= > >=``, bitwise ``& | ^``, string concatenation
-``..``, sum ``+ -``, product ``* /``, prefix ``- ! ~``, then literals, names and parentheses.
-Nesting is limited (``MAX_DEPTH``), so a hostile script cannot exhaust Python's stack.
+Precedence, loosest first, as BT.CPP 4.10's binding powers (src/script_parser.cpp):
+assignment (``:=``, ``=``, ``+=``, ``-=``, ``*=``, ``/=``; right to left), ternary
+``c ? a : b``, ``||``, ``&&``, comparison ``== != < <= > >=`` (chained: ``a < b < c`` is
+``a < b && b < c``), bitwise ``|`` ``^``, bitwise ``&``, sum ``+ -`` and concatenation ``..``,
+product ``* /``, prefix ``- ! ~``, then literals, names and parentheses. Binary operators of
+one level group left to right (``10 - 3 - 2`` is 5).
+
+Nesting (parentheses, prefixes, ternaries, assignments) is limited to ``MAX_DEPTH``, so a
+hostile script cannot exhaust Python's stack; a chain of one level (``1 + 1 + ... + 1``) is
+built in a loop and evaluated in one, so it needs no depth at all.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from placing_bt.scripting.lexer import ScriptError, Token, tokenize
 from placing_bt.scripting.syntax import (
     Assignment,
     Binary,
+    Comparison,
     Constant,
     Expression,
     Program,
@@ -23,12 +29,14 @@ from placing_bt.scripting.syntax import (
 
 MAX_DEPTH = 64
 ASSIGNMENTS = (":=", "=", "+=", "-=", "*=", "/=")
+COMPARISONS = ("==", "!=", "<", "<=", ">", ">=")
 _BINARY_LEVELS: tuple[tuple[str, ...], ...] = (
-    ("&&", "||"),
-    ("==", "!=", "<", "<=", ">", ">="),
-    ("&", "|", "^"),
-    ("..",),
-    ("+", "-"),
+    ("||",),
+    ("&&",),
+    COMPARISONS,
+    ("|", "^"),
+    ("&",),
+    ("+", "-", ".."),
     ("*", "/"),
 )
 _KEYWORDS = {"true": True, "false": False}
@@ -104,9 +112,21 @@ class _Parser:
         if level == len(_BINARY_LEVELS):
             return self.prefix()
         left = self.binary(level + 1)
+        if _BINARY_LEVELS[level] is COMPARISONS:
+            return self.comparison(left, level)
         while (operator := self.accept(*_BINARY_LEVELS[level])) is not None:
             left = Binary(operator.text, left, self.binary(level + 1), operator.offset)
         return left
+
+    def comparison(self, first: Expression, level: int) -> Expression:
+        operands, operators, offsets = [first], [], []
+        while (operator := self.accept(*COMPARISONS)) is not None:
+            operators.append(operator.text)
+            offsets.append(operator.offset)
+            operands.append(self.binary(level + 1))
+        if not operators:
+            return first
+        return Comparison(tuple(operands), tuple(operators), tuple(offsets))
 
     def prefix(self) -> Expression:
         operator = self.accept("-", "!", "~")

@@ -36,6 +36,17 @@ class Binary:
 
 
 @dataclass(frozen=True)
+class Comparison:
+    """``a < b <= c``: true when every adjacent pair holds, as BT.CPP chains comparisons
+    (``3 < 2 < 1`` is false); the operands are evaluated left to right, each once, and the
+    first pair that fails ends it."""
+
+    operands: tuple[Expression, ...]
+    operators: tuple[str, ...]  # "==" | "!=" | "<" | "<=" | ">" | ">="
+    offsets: tuple[int, ...]  # of each operator
+
+
+@dataclass(frozen=True)
 class Ternary:
     condition: Expression
     if_true: Expression
@@ -49,7 +60,7 @@ class Assignment:
     value: Expression
 
 
-Expression = Constant | Variable | Unary | Binary | Ternary | Assignment
+Expression = Constant | Variable | Unary | Binary | Comparison | Ternary | Assignment
 
 
 @dataclass(frozen=True)
@@ -71,6 +82,8 @@ class Program:
                 pending.append(node.operand)
             elif isinstance(node, Binary):
                 pending += [node.left, node.right]
+            elif isinstance(node, Comparison):
+                pending += node.operands
             elif isinstance(node, Ternary):
                 pending += [node.condition, node.if_true, node.if_false]
             elif isinstance(node, Assignment):
