@@ -25,6 +25,7 @@ from placing_bt.scripting import (
     ScriptRuntimeError,
     compile_script,
     run,
+    to_bool,
 )
 from placing_bt.trees import TreeError, load_tree
 
@@ -179,6 +180,30 @@ def test_concat_sits_with_plus_as_in_btcpp_4_10() -> None:
     assert run(compile_script("x := 1 + 2 .. 'b'"), env) == "3.000000b"
     with pytest.raises(ScriptRuntimeError, match="'\\+' needs two numbers"):
         run(compile_script("x := 'a' .. 1 + 2"), env)
+
+
+def test_an_enum_name_is_a_double_as_in_btcpp_4_10() -> None:
+    """4.10 reads an enum name as a double (operators.hpp, ExprName::evaluate: `Any(double(
+    enum_ptr->second))`), so an enum of value 2 is a true condition, where the integer 2 is not
+    a boolean."""
+    env = _Env()
+    env.enums = {"RED": 1, "BLUE": 2}
+    assert to_bool(run(compile_script("BLUE"), env)) is True
+    assert run(compile_script("x := BLUE; x = 0.5"), env) == 0.5
+    with pytest.raises(ScriptRuntimeError, match="Implicit casting to bool is not allowed"):
+        to_bool(run(compile_script("2"), env))
+
+
+def test_a_literal_beyond_64_bits_is_exit_2_before_the_run(tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture[str]
+                                                           ) -> None:
+    from placing_bt.commands.cli import main
+
+    path = _tree(tmp_path, f'    <Script name="big" code="x := 0x{"f" * 3700}"/>')
+    out = tmp_path / "result.json"
+    assert main(["run", str(path), "--json", str(out), "--quiet"]) == 2
+    assert not out.exists()
+    assert f"{path}:3: node 'big' (Script)" in capsys.readouterr().err
 
 
 # --- 22.F8/F9: bounds -------------------------------------------------------------------------

@@ -146,7 +146,7 @@ def _chain(node: Binary, env: Environment) -> Value:
 
 def _read(node: Variable, env: Environment) -> Value:
     if node.name in env.enums:
-        return env.enums[node.name]
+        return float(env.enums[node.name])  # 4.10 reads an enum name as a double
     if not env.exists(node.name):
         raise ScriptRuntimeError(f"variable '{node.name}' is not on the blackboard", node.offset)
     value = env.read(node.name)
