@@ -39,6 +39,8 @@ _BINARY_LEVELS: tuple[tuple[str, ...], ...] = (
     ("+", "-", ".."),
     ("*", "/"),
 )
+_LEVEL_OF = {operator: level for level, operators in enumerate(_BINARY_LEVELS)
+             for operator in operators}
 _KEYWORDS = {"true": True, "false": False}
 
 
@@ -109,23 +111,26 @@ class _Parser:
         return Ternary(condition, if_true, self.nested(self.ternary))
 
     def binary(self, level: int) -> Expression:
-        if level == len(_BINARY_LEVELS):
-            return self.prefix()
-        left = self.binary(level + 1)
-        if _BINARY_LEVELS[level] is COMPARISONS:
-            return self.comparison(left, level)
-        while (operator := self.accept(*_BINARY_LEVELS[level])) is not None:
-            left = Binary(operator.text, left, self.binary(level + 1), operator.offset)
+        """Operators of ``level`` and tighter, by precedence climbing: one loop per level that
+        is present, so a parenthesis costs a few Python frames, not one per level."""
+        left = self.prefix()
+        while (token := self.token).kind == "op" and token.text in _LEVEL_OF:
+            operator_level = _LEVEL_OF[token.text]
+            if operator_level < level:
+                break
+            if _BINARY_LEVELS[operator_level] is COMPARISONS:
+                left = self.comparison(left, operator_level)
+                continue
+            self.position += 1
+            left = Binary(token.text, left, self.binary(operator_level + 1), token.offset)
         return left
 
-    def comparison(self, first: Expression, level: int) -> Expression:
+    def comparison(self, first: Expression, level: int) -> Comparison:
         operands, operators, offsets = [first], [], []
         while (operator := self.accept(*COMPARISONS)) is not None:
             operators.append(operator.text)
             offsets.append(operator.offset)
             operands.append(self.binary(level + 1))
-        if not operators:
-            return first
         return Comparison(tuple(operands), tuple(operators), tuple(offsets))
 
     def prefix(self) -> Expression:
