@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from xml.sax.saxutils import escape
 
 import py_trees
 import pytest
@@ -86,6 +87,37 @@ def test_same_as_btcpp(case: Case) -> None:
     assert btcpp.statuses == ["SUCCESS"], f"BT.CPP {btcpp}"
     assert ours.statuses == btcpp.statuses, f"BT.CPP {btcpp}\nours   {ours}"
     assert ours.counts == btcpp.counts
+
+
+def _btcpp_entry(tree: object, key: str, like: object) -> object:
+    """An entry of BT.CPP's root blackboard, read as the type ours holds."""
+    board = tree.root_blackboard()  # type: ignore[attr-defined]
+    return board.get_string(key) if isinstance(like, str) else board.get_double(key)
+
+
+@oracle
+@pytest.mark.parametrize("code", [
+    "x := 1; x = '2.5'", "x := 1 + 2 * 3 - 4 / 2", "x := 5 & 3 | 8", "x := 6 | 3 & 5",
+    "s := 'n=' .. 3 .. 'm'", "s := 'x' .. 1.25", "x := 7; x /= 7", "a := 1; b := a; b += 1",
+    "x := 1 == 1 == 1 == 0", "x := 0x10 + 0X1f", "x := ~5", "b := false; b = 1",
+    "x := 0.1 + 0.2 == 0.3", "x := 3 < 2 < 1", "x := 1.5; x = 2",
+])
+def test_the_final_blackboard_is_btcpps(code: str) -> None:
+    """Every entry the script leaves, compared with BT.CPP's (numbers as doubles)."""
+    import behaviortreepy as bt  # noqa: PLC0415 - only where the oracle is installed
+
+    script = f'<Script code="{escape(code)}"/>'
+    tree = bt.BehaviorTreeFactory().create_tree_from_text(
+        f'<root BTCPP_format="4"><BehaviorTree ID="Main">{script}</BehaviorTree></root>')
+    tree.tick_once()
+    assert run_ours(Case("values", script, ticks=1)).statuses == ["SUCCESS"]
+    keys = sorted(tree.root_blackboard().get_keys())
+    assert keys == sorted(compile_script(code).variables())
+    for key in keys:
+        ours = _entry(key)
+        theirs = _btcpp_entry(tree, key, ours)
+        assert (ours == theirs if isinstance(ours, str) else float(ours) == theirs), (  # type: ignore[arg-type]
+            key, ours, theirs)
 
 
 # --- scripts BT.CPP throws on: here the node fails, with the reason ---------------------------

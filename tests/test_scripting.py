@@ -76,7 +76,7 @@ def test_an_entry_keeps_its_type() -> None:
         evaluate("s := 'a'; s = 1")
     with pytest.raises(ScriptRuntimeError, match="holds a number and 'z' does not spell one"):
         evaluate("x := 1; x = 'z'")
-    assert evaluate("x := 1; x = '5'")[1] == {"x": "5"}  # kept as text, read as 5
+    assert evaluate("x := 1; x = '5'")[1] == {"x": 5.0}  # as BT.CPP, the number, a double
     # ':=' still overwrites an entry scripts cannot read (here an array)
     assert evaluate("pose := 1", pose=[0.0, 1.0])[1] == {"pose": 1}
 

@@ -13,13 +13,13 @@ script. The rules are BehaviorTree.CPP 4.10's (include/behaviortree_cpp/scriptin
 - comparisons chain (``3 < 2 < 1`` is false); numbers compare as doubles, ``==`` and ``!=``
   within float epsilon (``0.1 + 0.2 == 0.3``); strings compare as text; a string and a number
   by the string's number ("true" and "false" are 1 and 0, enum names their values);
-- ``&&``, ``||`` and ``!`` take numbers: a double is true when non-zero, an integer must be 0
-  or 1 (BT.CPP's "Implicit casting to bool is not allowed"); both sides of ``&&`` and ``||``
-  are evaluated, as in BT.CPP;
+- ``&&`` and ``||`` take numbers cast to bool (``to_bool``: a double is true when non-zero, an
+  integer must be 0 or 1, BT.CPP's "Implicit casting to bool is not allowed"), and both sides
+  are evaluated, as in BT.CPP; ``!`` takes any number (non-zero is true);
 - ``:=`` creates or overwrites an entry, ``=`` and the compound operators need the entry to
   exist; an entry keeps the type of its first write (a string entry takes strings, a number
-  entry strings that spell numbers, an integer entry whole numbers, a boolean entry numbers,
-  since 4.10's ``true`` is the double 1.0);
+  entry strings that spell numbers, as doubles, an integer entry whole numbers, a boolean
+  entry numbers, since 4.10's ``true`` is the double 1.0);
 - values stay within ``value_bounds`` (64-bit integers, strings of ``MAX_STRING_CHARS``).
 
 A failure is a ``ScriptRuntimeError`` naming the offset; the node running the script turns it
@@ -282,14 +282,23 @@ def _comparable(value: Value, operator: str, offset: int, env: Environment) -> f
     text (BT.CPP's StringToDouble)."""
     if not isinstance(value, str):
         return _double(value, offset)
-    if value in ("true", "false"):
-        return 1.0 if value == "true" else 0.0
-    if value in env.enums:
-        return float(env.enums[value])
-    if _NUMBER_TEXT.fullmatch(value):
-        return float(value)
-    raise ScriptRuntimeError(f"'{operator}' cannot compare the string {_show(value)} with a "
-                             "number", offset)
+    number = _string_number(value, env)
+    if number is None:
+        raise ScriptRuntimeError(f"'{operator}' cannot compare the string {_show(value)} with "
+                                 "a number", offset)
+    return number
+
+
+def _string_number(text: str, env: Environment) -> float | None:
+    """The number a string spells for BT.CPP's StringToDouble ("true"/"false", an enum name,
+    a number's text), or None."""
+    if text in ("true", "false"):
+        return 1.0 if text == "true" else 0.0
+    if text in env.enums:
+        return float(env.enums[text])
+    if _NUMBER_TEXT.fullmatch(text):
+        return float(text)
+    return None
 
 
 def _assign(node: Assignment, env: Environment) -> Value:
@@ -306,7 +315,7 @@ def _assign(node: Assignment, env: Environment) -> Value:
         compound = Binary(node.operator[0], node.target, node.value, node.target.offset)
         value = _binary(compound, _read(node.target, env), value)
     # The raw entry: ':=' may overwrite what scripts cannot read (an array, a pose).
-    value = _keep_type(name, env.read(name) if exists else None, value, node)
+    value = _keep_type(name, env.read(name) if exists else None, value, node, env)
     problem = value_bounds.problem(value)
     if problem:
         raise ScriptRuntimeError(f"'{name}': {problem}", node.target.offset)
@@ -314,9 +323,11 @@ def _assign(node: Assignment, env: Environment) -> Value:
     return value
 
 
-def _keep_type(name: str, current: Any, value: Value, node: Assignment) -> Value:
+def _keep_type(name: str, current: Any, value: Value, node: Assignment,
+               env: Environment) -> Value:
     """BT.CPP fixes an entry's type at its first write. A string entry takes only strings; a
-    number entry takes a string only if it spells a number; an integer entry takes a number
+    number entry takes a string only if it spells a number, and stores that number as a double
+    (BT.CPP's StringToDouble: ``x := 1; x = '5'`` gives 5.0); an integer entry takes a number
     only if it is whole and within 64 bits (and stores it as an integer), e.g.
     ``x := 3; x /= 3`` but not ``x /= 2``; a double entry stores numbers as doubles; a boolean
     entry takes any number (4.10's ``true`` is the double 1.0, so ``b := true; b = 0.5``
@@ -332,9 +343,10 @@ def _keep_type(name: str, current: Any, value: Value, node: Assignment) -> Value
     if not isinstance(current, bool | int | float):
         return value
     if isinstance(value, str):
-        if not _spells_number(value):
+        number = _string_number(value, env)
+        if number is None:
             raise refuse(f"a number and {_show(value)} does not spell one")
-        return value
+        return number
     if isinstance(current, bool):
         return value
     if isinstance(current, float):
@@ -346,14 +358,6 @@ def _keep_type(name: str, current: Any, value: Value, node: Assignment) -> Value
             raise refuse(f"an integer and {value!r} is outside the 64-bit integer range")
         return int(value)
     return int(value)
-
-
-def _spells_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 def _show(value: Value) -> str:
