@@ -319,3 +319,35 @@ def test_subtree_instances_need_distinct_names(tmp_path: Path) -> None:
                    "SubTree instance name 's' is used twice in one scope")
 
 
+
+
+# --- a reactive parent with more than one asynchronous child: a tick would never end ----------
+@pytest.mark.parametrize("body", [
+    # BT.CPP's own refusal (src/xml_parsing.cpp): two AsyncSequence under a ReactiveSequence
+    """<ReactiveSequence name="r">
+         <AsyncSequence><IsReady/><IsReady/></AsyncSequence>
+         <AsyncSequence><IsReady/><IsReady/></AsyncSequence>
+       </ReactiveSequence>""",
+    # the same loop through other wake-up nodes, deeper children and a ReactiveFallback
+    """<ReactiveFallback name="r">
+         <Inverter><AsyncFallback><IsReady/><IsReady/></AsyncFallback></Inverter>
+         <Sequence><Repeat num_cycles="3"><IsReady/></Repeat></Sequence>
+       </ReactiveFallback>""",
+])
+def test_a_reactive_parent_with_two_asynchronous_children_is_refused(tmp_path: Path,
+                                                                     body: str) -> None:
+    path = tree_file(tmp_path, body)
+    error = error_of(path)
+    assert_problem(error, path, line_of(path, 'name="r"'), "'r' has 2 asynchronous children",
+                   "a tick never ends")
+    assert len(error.problems) == 1
+
+
+def test_a_reactive_parent_with_one_asynchronous_child_loads(tmp_path: Path) -> None:
+    path = tree_file(tmp_path, """
+        <ReactiveSequence name="r">
+          <IsReady/>
+          <AsyncSequence><IsReady/><IsReady/></AsyncSequence>
+          <Busy/>
+        </ReactiveSequence>""")
+    assert load(path).root.name == "r"

@@ -1,7 +1,19 @@
-"""Checks after building: --set node overrides, key types, SetBlackboard literals."""
+"""Checks after building: --set node overrides, key types, SetBlackboard literals, reactive
+parents with more than one asynchronous child."""
 
 from __future__ import annotations
 
+from py_trees.behaviour import Behaviour
+
+from placing_bt.behaviours.base import node_path
+from placing_bt.behaviours.composites import (
+    AsyncFallback,
+    AsyncSequence,
+    ReactiveFallback,
+    ReactiveSequence,
+    SequenceWithMemory,
+)
+from placing_bt.behaviours.decorators import Repeat, RetryUntilSuccessful
 from placing_bt.diagnostics import did_you_mean as _did_you_mean
 from placing_bt.ports import (
     Direction,
@@ -11,6 +23,11 @@ from placing_bt.ports import (
 from placing_bt.trees.format import (
     _types_agree,
 )
+
+# Nodes that return RUNNING and ask for an immediate re-tick (a wake-up) after a child that
+# finished within the tick: two of them under one reactive parent restart each other on every
+# wake-up, so a tick never ends.
+_WAKE_UP_NODES = (AsyncSequence, AsyncFallback, SequenceWithMemory, Repeat, RetryUntilSuccessful)
 
 
 class _Checks:
@@ -59,3 +76,34 @@ class _Checks:
                            f"({reader.where}) reads as {reader.port.type_name}: {error}")
 
 
+
+    def check_reactive_parents(self, root: Behaviour) -> None:
+        """Refuse a reactive parent with more than one asynchronous child.
+
+        BT.CPP 4.10 refuses a ReactiveSequence with more than one AsyncSequence child
+        (src/xml_parsing.cpp, VerifyXML: "A ReactiveSequence cannot have more than one async
+        child") and hangs on the other shapes of the same loop. Here a child is asynchronous
+        when it or a node below it is one of ``_WAKE_UP_NODES``, under a ReactiveSequence or a
+        ReactiveFallback alike: each such tree would spin its ticks.
+        """
+        for node in root.iterate():
+            if not isinstance(node, ReactiveSequence | ReactiveFallback):
+                continue
+            waking = [child for child in node.children if _wakes_up(child)]
+            if len(waking) < 2:
+                continue
+            path = node_path(node)
+            children = ", ".join(f"'{child.name}' ({type(child).__name__}, "
+                                 f"{self.sources.get(node_path(child), '?')})"
+                                 for child in waking)
+            self.error(self.sources[path],
+                       f"{type(node).__name__} '{node.name}' has {len(waking)} asynchronous "
+                       f"children ({children}): each returns RUNNING and asks for a re-tick "
+                       "after a child that finished at once, and the reactive parent then halts "
+                       "and restarts the other, so a tick never ends (BT.CPP refuses a "
+                       "ReactiveSequence with more than one async child); keep one "
+                       "asynchronous child, or use a Sequence/Fallback")
+
+
+def _wakes_up(node: Behaviour) -> bool:
+    return any(isinstance(inner, _WAKE_UP_NODES) for inner in node.iterate())

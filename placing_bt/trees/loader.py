@@ -144,6 +144,8 @@ class _Loader(_Reading, _Models, _Building, _Bindings, _Conditions, _SubTrees, _
         self.check_node_overrides(self.where_of_tree(main_id))
         self.check_key_types()
         self.type_raw_values()
+        if root is not None:
+            self.check_reactive_parents(root)
         self.raise_if_problems()
         assert root is not None
         return LoadedTree(root=root, tree_id=main_id, file=path, ports=ports,
