@@ -291,3 +291,41 @@ def test_trycatch_documented_semantics() -> None:
                           {"A": "S", "B": "R,F,S", "C": "R,S"}, 5))
     assert trace.statuses == ["RUNNING", "RUNNING", "FAILURE", "SUCCESS", "SUCCESS"]
     assert trace.counts == {"A": (3, 3, 0), "B": (3, 4, 0), "C": (1, 2, 0)}
+
+
+def _result(case: Case, run: object) -> list[str] | str:
+    """A run's statuses, or "error" when it raised (BT.CPP throws where we fail a node)."""
+    try:
+        statuses = run(case).statuses  # type: ignore[operator]
+    except RuntimeError:
+        return "error"
+    return statuses if statuses != ["FAILURE"] else "error"
+
+
+# --- subtrees: _autoremap never remaps a private key (one starting with '_') ----------------
+_INNER = '</BehaviorTree><BehaviorTree ID="Inner">'
+
+
+def test_autoremap_keeps_a_subtree_private_key_inside() -> None:
+    """The subtree's ``_p := 1`` stays in the subtree: the parent's ``_p`` is still 0, while
+    the public ``q`` reaches the parent (BT.CPP src/blackboard.cpp: IsPrivateKey)."""
+    case = Case("autoremap_private_write",
+                '<Sequence><Script code="_p:=0; q:=0"/><SubTree ID="Inner" _autoremap="true"/>'
+                '<ScriptCondition code="_p == 0 &amp;&amp; q == 1"/><A/></Sequence>'
+                + _INNER + '<Script code="_p:=1; q:=1"/>', {"A": "S"}, 1)
+    btcpp, ours = compare(case)
+    assert btcpp.statuses == ["SUCCESS"]
+    assert ours.statuses == btcpp.statuses and ours.counts == btcpp.counts
+
+
+def test_autoremap_does_not_show_a_parent_private_key() -> None:
+    """Reading the parent's ``_h`` from an autoremapped subtree fails there (BT.CPP throws:
+    no such entry), while reading the public ``h`` works."""
+    def case(key: str) -> Case:
+        return Case(f"autoremap_read_{key}",
+                    f'<Sequence><Script code="{key}:=5"/><SubTree ID="Inner" _autoremap="true"/>'
+                    f'<A/></Sequence>{_INNER}<ScriptCondition code="{key} == 5"/>',
+                    {"A": "S"}, 1)
+    assert _result(case("_h"), run_btcpp) == "error"
+    assert _result(case("_h"), run_ours) == "error"
+    assert _result(case("h"), run_btcpp) == _result(case("h"), run_ours) == ["SUCCESS"]

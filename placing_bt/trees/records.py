@@ -122,7 +122,9 @@ class _Scope:
     def resolve(self, key: str) -> _Bound:
         if key in self.bindings:
             return self.bindings[key]
-        if self.autoremap and self.parent is not None:
+        # BT.CPP never autoremaps a private key (one starting with '_': Blackboard::getEntry
+        # and createEntryImpl check IsPrivateKey, src/blackboard.cpp).
+        if self.autoremap and self.parent is not None and not key.startswith("_"):
             return self.parent.resolve(key)
         return Reference(scoped_key(self.prefix, key))
 
