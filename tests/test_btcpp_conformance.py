@@ -9,6 +9,8 @@ documented semantics in ``test_trycatch_documented_semantics`` instead.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 from btcpp_oracle import PERIOD_S, Case, btcpp_available, compare, run_btcpp, run_ours
 
@@ -329,3 +331,45 @@ def test_autoremap_does_not_show_a_parent_private_key() -> None:
     assert _result(case("_h"), run_btcpp) == "error"
     assert _result(case("_h"), run_ours) == "error"
     assert _result(case("h"), run_btcpp) == _result(case("h"), run_ours) == ["SUCCESS"]
+
+
+# --- Switch: cases as written, numbers as std::from_chars reads them, scripting enums ---------
+@pytest.mark.parametrize(("variable", "case", "matches", "same_in_482"), [
+    ("b", " b", False, True), ("b", "b ", False, True), (" b", " b", True, True),
+    ("5", "5.0", True, True), ("-7", "-7.0", True, True), ("0.1", "0.10000001", True, True),
+    ("1e2", "100", True, True), ("x", "y", False, True),
+    # 4.8.2 read numbers with std::stoi/stod, which skip spaces and stop at junk; 4.10 does not
+    ("5", "+5", False, False), ("5", " 5", False, False), ("5abc", "5", False, False),
+])
+def test_switch_compares_cases_as_btcpp(variable: str, case: str, matches: bool,
+                                        same_in_482: bool) -> None:
+    """BT.CPP 4.10 compares text exactly (no trimming), then as numbers read by
+    std::from_chars over the whole text (src/controls/switch_node.cpp; tests/gtest_switch.cpp
+    RejectsTrailingCharacters: "5 " and "5abc" do not match "5"). Where behaviortreepy's 4.8.2
+    agrees, the whole trace is compared with it too."""
+    xml = (f'<Sequence><Script code="v:=\'{variable}\'"/>'
+           f'<Switch2 variable="{{v}}" case_1="{case}" case_2="zzz"><A/><B/><C/></Switch2>'
+           "</Sequence>")
+    btcpp, ours = compare(Case("switch_text", xml, {"A": "S", "B": "S", "C": "S"}, 1))
+    assert ours.counts["A"] == ((1, 1, 0) if matches else (0, 0, 0))
+    assert (ours.counts == btcpp.counts) is same_in_482, f"BT.CPP {btcpp}\nours   {ours}"
+
+
+def test_switch_matches_a_scripting_enum(tmp_path: Path) -> None:
+    """BT.CPP 4.10's Switch reads a registered enum name as its number on either side
+    (details::CheckStringEquality looks the text up in the enums first), so case_2="GREEN"
+    matches a variable 2 and a variable "GREEN". behaviortreepy cannot register enums."""
+    from placing_bt import blackboard  # noqa: PLC0415
+    from placing_bt.behaviours.control_base import outcome_of, tick_once  # noqa: PLC0415
+    from placing_bt.trees import load_tree  # noqa: PLC0415
+
+    for value in ("2", "'GREEN'"):
+        blackboard.reset()
+        path = tmp_path / "enum_switch.xml"
+        path.write_text(Case("enum_switch", (
+            f'<Sequence><Script code="v:={value}"/><Switch2 variable="{{v}}" case_1="RED" '
+            'case_2="GREEN"><AlwaysFailure/><AlwaysSuccess/><AlwaysFailure/></Switch2>'
+            "</Sequence>")).document())
+        tree = load_tree(path, enums={"RED": 1, "GREEN": 2})
+        tick_once(tree.root)
+        assert outcome_of(tree.root).name == "SUCCESS", value

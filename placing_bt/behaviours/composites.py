@@ -7,6 +7,8 @@ children were all skipped is SKIPPED itself.
 
 from __future__ import annotations
 
+import re
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 from py_trees.common import Status
@@ -260,16 +262,20 @@ class WhileDoElse(ControlComposite):
 class _Switch(ControlComposite):
     """Tick the child of the case that equals ``variable``, else the last child (default).
 
-    - cases are compared as text, or as numbers when both read as numbers ("1" == "1.0");
+    - cases are compared as text exactly as written (no trimming: " b" is not "b"), then as
+      whole numbers, then as real numbers within float epsilon ("1" == "1.0"); a name of a
+      scripting enum (``load_tree(enums=...)``) counts as its number ("GREEN" == "2");
     - a child that ran before and is no longer selected is halted;
     - the selected child's result is the node's; when it ends, reset.
     """
 
     CASES: ClassVar[int] = 0
+    USES_ENUMS: ClassVar[bool] = True  # the loader hands it the scripting enums
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.running = -1
+        self.enums: dict[str, int] = {}
 
     def reset(self) -> None:
         self.running = -1
@@ -280,7 +286,8 @@ class _Switch(ControlComposite):
         except NodeFailure:
             return self.CASES  # no variable: the default child, as in BT.CPP
         for index in range(self.CASES):
-            if _same_case(str(variable), str(self.ports.get(f"case_{index + 1}"))):
+            case = str(self.ports.get(f"case_{index + 1}"))
+            if same_case(_switch_text(variable), case, self.enums):
                 return index
         return self.CASES
 
@@ -299,13 +306,47 @@ class _Switch(ControlComposite):
         return outcome
 
 
-def _same_case(variable: str, case: str) -> bool:
+def same_case(variable: str, case: str, enums: Mapping[str, int]) -> bool:
+    """BT.CPP 4.10's Switch comparison (details::CheckStringEquality, src/controls/
+    switch_node.cpp): equal text; else both whole numbers (std::from_chars: no sign '+', no
+    spaces) and equal; else both real numbers within float epsilon. An enum name is its
+    number in both numeric steps."""
     if variable == case:
         return True
-    try:
-        return float(variable) == float(case)
-    except ValueError:
-        return False
+    left, right = _whole(variable, enums), _whole(case, enums)
+    if left is not None and left == right:
+        return True
+    left_real, right_real = _real(variable, enums), _real(case, enums)
+    return (left_real is not None and right_real is not None
+            and abs(left_real - right_real) <= _FLOAT_EPSILON)
+
+
+_FLOAT_EPSILON = 1.1920928955078125e-07  # std::numeric_limits<float>::epsilon()
+_INT32 = range(-2**31, 2**31)
+_WHOLE = re.compile(r"-?[0-9]+")  # what std::from_chars(int) reads, whole text only
+_REAL = re.compile(r"-?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|inf|infinity|nan)",
+                   re.IGNORECASE)
+
+
+def _whole(text: str, enums: Mapping[str, int]) -> int | None:
+    if text in enums:
+        return enums[text]
+    if _WHOLE.fullmatch(text) and int(text) in _INT32:
+        return int(text)
+    return None
+
+
+def _real(text: str, enums: Mapping[str, int]) -> float | None:
+    if text in enums:
+        return float(enums[text])
+    return float(text) if _REAL.fullmatch(text) else None
+
+
+def _switch_text(value: Any) -> str:
+    """The variable as BT.CPP reads it into a std::string (booleans as "true"/"false")."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return str(value)
 
 
 def _switch(cases: int) -> type:
@@ -314,7 +355,10 @@ def _switch(cases: int) -> type:
                           description=f"value of case {index}") for index in range(1, cases + 1)))
     doc = (f"Switch on ``variable`` among {cases} cases (BT.CPP Switch{cases}; "
            f"{cases + 1} children, the last is the default).\n\n" + (_Switch.__doc__ or ""))
+    # Cases and a literal variable are compared as written: BT.CPP does not trim them.
+    raw = frozenset({"variable", *(f"case_{index}" for index in range(1, cases + 1))})
     cls = type(f"Switch{cases}", (_Switch,), {"CASES": cases, "PORTS": ports,
+                                             "RAW_LITERAL_PORTS": raw,
                                              "MIN_CHILDREN": cases + 1,
                                              "MAX_CHILDREN": cases + 1, "__doc__": doc,
                                              "__module__": __name__})

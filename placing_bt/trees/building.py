@@ -166,6 +166,8 @@ class _Building:
 
     def record(self, node: Behaviour, where: str, bindings: Mapping[str, Binding],
                cls: type) -> None:
+        if getattr(cls, "USES_ENUMS", False):
+            node.enums = dict(self.enums)  # type: ignore[attr-defined] - Switch compares them
         if _kind(cls) == "leaf":
             self.leaves.append(node)
         if isinstance(node, SetBlackboard):
