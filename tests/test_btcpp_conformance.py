@@ -373,3 +373,24 @@ def test_switch_matches_a_scripting_enum(tmp_path: Path) -> None:
         tree = load_tree(path, enums={"RED": 1, "GREEN": 2})
         tick_once(tree.root)
         assert outcome_of(tree.root).name == "SUCCESS", value
+
+
+# --- LoopInt/LoopDouble/LoopString over a text entry ------------------------------------------
+@pytest.mark.parametrize(("tag", "text", "last"), [
+    ("LoopInt", "4;5;6", "6"), ("LoopDouble", "0.5;1.5;2.5", "2.5"),
+    ("LoopString", "a;b;c", "'c'"),
+])
+def test_a_loop_over_a_text_entry_leaves_it_whole(tag: str, text: str, last: str) -> None:
+    """BT.CPP 4.10 parses a text entry into a private queue each time the loop starts
+    (include/behaviortree_cpp/decorators/loop_node.h, "Accept string values ... Issue #1065"):
+    the entry stays the text, so a second loop over it iterates again. behaviortreepy's 4.8.2
+    predates this and runs these loops otherwise."""
+    xml = (f'<Sequence><Script code="q:=\'{text}\'"/>'
+           f'<{tag} queue="{{q}}" value="{{v}}"><A/></{tag}>'
+           f'<{tag} queue="{{q}}" value="{{v}}"><Sequence><B/>'
+           f'<Script code="last:=v"/></Sequence></{tag}>'
+           f'<ScriptCondition code="q == \'{text}\' &amp;&amp; last == {last}"/><C/>'
+           "</Sequence>")
+    trace = run_ours(Case("loop_text_entry", xml, {"A": "S", "B": "S", "C": "S"}, 7))
+    assert trace.counts == {"A": (3, 3, 0), "B": (3, 3, 0), "C": (1, 1, 0)}
+    assert trace.statuses == ["RUNNING"] * 6 + ["SUCCESS"]

@@ -365,8 +365,10 @@ class _QueueLoop(ControlDecorator):
       ``if_empty`` status (default SUCCESS) without ticking;
     - child SUCCESS -> RUNNING (the next value on the next tick); FAILURE -> FAILURE;
       RUNNING -> RUNNING;
-    - a literal queue ("1;2;3") starts full each time the node starts; a {key} queue (a list on
-      the blackboard) is consumed where it is.
+    - a literal queue ("1;2;3") starts full each time the node starts; so does a {key} queue
+      whose entry is text: it is parsed into a private copy at each start and the entry is left
+      as it is (BT.CPP 4.10 LoopNode: "Accept string values", issue #1065); a {key} queue
+      holding a list (BT.CPP's shared queue) is consumed where it is.
     """
 
     ITEM: ClassVar[Any] = str
@@ -374,31 +376,23 @@ class _QueueLoop(ControlDecorator):
     def __init__(self, name: str, child: Behaviour, bindings: Mapping[str, Binding] | None = None,
                  scope: str = "/") -> None:
         super().__init__(name, child, bindings, scope)
-        self._queue: list[Any] = []
+        self._queue: list[Any] | None = None  # the private copy (a literal or a text entry)
         self._child_running = False
 
     def start(self) -> None:
         self._child_running = False
         literal = self.ports.literal("queue")
-        if literal is not None:
-            self._queue = [_convert_item(self.ITEM, item) for item in _split(literal)]
+        self._queue = None if literal is None else self._parse(literal)
 
     def run(self) -> TickGenerator:
         popped = False
         if not self._child_running:
-            binding = self.ports.binding("queue")
-            if isinstance(self.ports.literal("queue"), str):
-                queue = self._queue
-            else:
-                queue = self._entry_queue(binding.key)  # type: ignore[union-attr]
+            queue = self._current_queue()
             if queue:
-                value = queue.pop(0)
                 popped = True
-                self.ports.set("value", value)
-                if not isinstance(self.ports.literal("queue"), str):
-                    _write(binding.key, queue)  # type: ignore[union-attr]
-                else:
-                    self._queue = queue
+                self.ports.set("value", queue.pop(0))
+                if queue is not self._queue:  # a shared list entry: consumed where it is
+                    _write(self.ports.binding("queue").key, queue)  # type: ignore[union-attr]
         if not popped and not self._child_running:
             return status_named(str(self.ports.get("if_empty")))
         outcome = yield from self.tick_child()
@@ -407,16 +401,21 @@ class _QueueLoop(ControlDecorator):
             self.halt_child()
         return Status.FAILURE if outcome is Status.FAILURE else Status.RUNNING
 
-
-    def _entry_queue(self, key: str) -> list[Any]:
-        """A {key} queue: a list (consumed in place), or text "1;2;3" as a literal would be."""
+    def _current_queue(self) -> list[Any]:
+        if self._queue is not None:
+            return self._queue
+        key = self.ports.binding("queue").key  # type: ignore[union-attr]
         value = self.ports.read_key(key, port_name="queue")
         if isinstance(value, str):
-            return [_convert_item(self.ITEM, item) for item in _split(value)]
+            self._queue = self._parse(value)  # read once per start, as BT.CPP 4.10
+            return self._queue
         if isinstance(value, list | tuple):
             return list(value)
         raise NodeFailure(f"port 'queue' reads a {type(value).__name__}: a list or "
                           "'a;b;c' text is needed")
+
+    def _parse(self, text: str) -> list[Any]:
+        return [_convert_item(self.ITEM, item) for item in _split(text)]
 
 
 def _split(text: str) -> list[str]:
