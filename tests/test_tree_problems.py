@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from py_trees.common import Status
 from tree_support import (  # noqa: F401 - _fresh_state is the autouse fixture
     MAIN_WITH_STAGES,
     PALETTE,
@@ -20,6 +21,7 @@ from tree_support import (  # noqa: F401 - _fresh_state is the autouse fixture
     WriteValue,
     _fresh_state,
     assert_problem,
+    assert_warning,
     bb,
     error_of,
     line_of,
@@ -270,11 +272,12 @@ def test_recursive_include(tmp_path: Path) -> None:
     assert "other.xml:2: recursive include: file.xml -> other.xml -> file.xml" in str(error)
 
 
-def test_format_version_is_required(tmp_path: Path) -> None:
+def test_no_format_version_is_read_as_4_with_a_warning(tmp_path: Path) -> None:
+    """BT.CPP 4.10 reads a <root> without BTCPP_format as version 4 and prints a warning."""
     path = write(tmp_path, "file.xml", '<root main_tree_to_execute="Main">\n'
                                        '<BehaviorTree ID="Main"><IsReady/></BehaviorTree>\n'
                                        '</root>\n')
-    assert_problem(error_of(path), path, 1, 'BTCPP_format="4"')
+    assert_warning(load(path), path, 1, 'read as BTCPP_format="4"')
 
 
 def test_attribute_line_in_a_multi_line_element(tmp_path: Path) -> None:
@@ -351,3 +354,174 @@ def test_a_reactive_parent_with_one_asynchronous_child_loads(tmp_path: Path) -> 
           <Busy/>
         </ReactiveSequence>""")
     assert load(path).root.name == "r"
+
+
+# --- what BT.CPP accepts: loaded with a warning at file:line, meaning unchanged ----------------
+def test_unescaped_ampersand_and_less_than_in_attributes_are_read_as_written(
+        tmp_path: Path) -> None:
+    path = write(tmp_path, "file.xml", """
+        <root BTCPP_format="4" main_tree_to_execute="Main">
+          <BehaviorTree ID="Main">
+            <Sequence>
+              <Script code="a:=1; b:= a<2 && a>0"/>
+              <ScriptCondition code="b &amp;&amp; a &lt; 2"/>
+              <ScriptCondition name="c" code="b && a<2"/>
+            </Sequence>
+          </BehaviorTree>
+        </root>
+    """)
+    tree = load(path)
+    script = line_of(path, "<Script ")
+    assert_warning(tree, path, script, "unescaped '&' is read as '&'")
+    assert_warning(tree, path, script, "unescaped '<' in an attribute value is read as '<'")
+    assert_warning(tree, path, line_of(path, 'name="c"'), "unescaped '&'")
+    assert len(tree.warnings) == 4  # one per line and kind; the escaped line has none
+    assert tree.node("Sequence/c").binding("code").value.text == "b && a<2"
+    assert tick(tree) is Status.SUCCESS
+
+
+def test_text_outside_root_and_inside_tree_elements_is_ignored(tmp_path: Path) -> None:
+    path = write(tmp_path, "file.xml", """
+        exported by some tool
+        <root BTCPP_format="4" main_tree_to_execute="Main">
+          <BehaviorTree ID="Main">
+            a note & more
+            <IsReady/>
+          </BehaviorTree>
+        </root>
+        trailer
+    """)
+    tree = load(path)
+    assert_warning(tree, path, 1, "text outside the <root> element is ignored")
+    assert_warning(tree, path, line_of(path, "trailer"), "text outside the <root>")
+    assert_warning(tree, path, line_of(path, "a note"), "unescaped '&'")
+    assert_warning(tree, path, line_of(path, "<BehaviorTree"), "<BehaviorTree> contains text",
+                   "ignored")
+    assert tick(tree) is Status.SUCCESS
+
+
+def test_strict_xml_errors_stay_errors(tmp_path: Path) -> None:
+    """The repair does not hide a real syntax error: its line is still the file's own."""
+    path = write(tmp_path, "file.xml", """
+        <root BTCPP_format="4">
+          <BehaviorTree ID="Main">
+            <Script code="a && b"/>
+            <IsReady>
+          </BehaviorTree>
+        </root>
+    """)
+    assert_problem(error_of(path), path, line_of(path, "</BehaviorTree>"), "XML syntax error")
+
+
+def test_a_subtree_attribute_its_tree_never_uses_is_a_warning(tmp_path: Path) -> None:
+    path = write(tmp_path, "file.xml", """
+        <root BTCPP_format="4" main_tree_to_execute="Main">
+          <BehaviorTree ID="Main"><SubTree ID="Inner" name="in" speed="1" sped="2"/></BehaviorTree>
+          <BehaviorTree ID="Inner"><DescendUntilContact speed="{speed}"/></BehaviorTree>
+        </root>
+    """)
+    assert_warning(load(path), path, line_of(path, "sped"),
+                   "its tree never uses {sped} (did you mean 'speed'?)", "has no effect")
+
+
+def test_btcpp_model_type_names_and_unknown_types(tmp_path: Path) -> None:
+    path = write(tmp_path, "file.xml", """
+        <root BTCPP_format="4" main_tree_to_execute="Main">
+          <BehaviorTree ID="Main"><Sleep msec="1"/></BehaviorTree>
+          <TreeNodesModel>
+            <SubTree ID="Main">
+              <input_port name="gains" type="std::vector&lt;double, std::allocator&lt;double&gt; &gt;" default="1;2"/>
+              <input_port name="label" type="std::__cxx11::basic_string&lt;char, std::char_traits&lt;char&gt;, std::allocator&lt;char&gt; &gt;" default="x"/>
+              <input_port name="status" type="BT::NodeStatus" default="SUCCESS"/>
+              <input_port name="pose" type="geometry_msgs::msg::PoseStamped" default="p"/>
+            </SubTree>
+            <Action ID="NotRegistered"/>
+          </TreeNodesModel>
+        </root>
+    """)
+    tree = load(path)
+    assert tree.ports["gains"][1] == [1.0, 2.0]
+    assert tree.ports["label"][0].type is str and tree.ports["status"][1] == "SUCCESS"
+    assert tree.ports["pose"][0].type == "any"
+    assert_warning(tree, path, line_of(path, "PoseStamped"), "the port is untyped")
+    assert_warning(tree, path, line_of(path, "NotRegistered"),
+                   "model of unknown node 'NotRegistered' is ignored")
+    assert len(tree.warnings) == 2
+
+
+def test_twin_sibling_names_and_slashes_in_names_are_warnings(tmp_path: Path) -> None:
+    path = tree_file(tmp_path, """
+        <Sequence name="s">
+          <IsReady name="x"/>
+          <IsReady name="x"/>
+          <IsReady name="a/b"/>
+        </Sequence>
+    """)
+    tree = load(path)
+    assert_warning(tree, path, line_of(path, 'name="x"', 2), "two siblings are named 'x'")
+    assert_warning(tree, path, line_of(path, "a/b"), "contains '/'")
+    assert [child.name for child in tree.root.children] == ["x", "x", "a/b"]
+    assert tick(tree) is Status.SUCCESS
+
+
+def test_a_subtree_model_output_default_names_the_outer_key(tmp_path: Path) -> None:
+    """As BT.CPP's tutorial t14: an output the instance does not remap writes the key its
+    model's default names."""
+    path = write(tmp_path, "file.xml", """
+        <root BTCPP_format="4" main_tree_to_execute="Main">
+          <BehaviorTree ID="Main">
+            <Sequence>
+              <SubTree ID="Sub" name="s" state="{out_state}"/>
+              <ScriptCondition code="out_result == 69 &amp;&amp; out_state == 'ACTIVE'"/>
+            </Sequence>
+          </BehaviorTree>
+          <BehaviorTree ID="Sub">
+            <Script code="result:=69; state:='ACTIVE'"/>
+          </BehaviorTree>
+          <TreeNodesModel>
+            <SubTree ID="Sub">
+              <output_port name="result" default="{out_result}"/>
+              <output_port name="state"/>
+            </SubTree>
+          </TreeNodesModel>
+        </root>
+    """)
+    tree = load(path)
+    assert tick(tree) is Status.SUCCESS
+    assert bb("/out_result") == 69
+
+
+# --- what BT.CPP 4.10 refuses ------------------------------------------------------------------
+def test_a_model_output_without_a_default_must_be_remapped(tmp_path: Path) -> None:
+    """BT.CPP 4.10: a model port without a default is mandatory, outputs included."""
+    path = write(tmp_path, "file.xml", f"""
+        <root BTCPP_format="4" main_tree_to_execute="Main">
+          <BehaviorTree ID="Main"><SubTree ID="Stage" name="only"/></BehaviorTree>
+        {STAGE}
+        </root>
+    """)
+    assert_problem(error_of(path), path, line_of(path, 'name="only"'),
+                   "SubTree 'only' (Stage): missing required port 'result'", "remap it")
+
+
+def test_two_tree_node_models_in_one_file_are_refused(tmp_path: Path) -> None:
+    path = write(tmp_path, "file.xml", """
+        <root BTCPP_format="4">
+          <BehaviorTree ID="Main"><IsReady/></BehaviorTree>
+          <TreeNodesModel><Action ID="IsReady"/></TreeNodesModel>
+          <TreeNodesModel name="second"><Action ID="Busy"/></TreeNodesModel>
+        </root>
+    """)
+    assert_problem(error_of(path), path, line_of(path, 'name="second"'),
+                   "a second <TreeNodesModel> in one file", "reads only one")
+
+
+@pytest.mark.parametrize("tree_id", ["My Tree", "a.b", "x:y", "Root"])
+def test_a_tree_id_btcpp_refuses_is_refused(tmp_path: Path, tree_id: str) -> None:
+    path = write(tmp_path, "file.xml", f"""
+        <root BTCPP_format="4">
+          <BehaviorTree ID="{tree_id}"><IsReady/></BehaviorTree>
+        </root>
+    """)
+    assert_problem(error_of(path), path, line_of(path, "<BehaviorTree"),
+                   f'<BehaviorTree ID="{tree_id}">', "BT.CPP refuses")

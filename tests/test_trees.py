@@ -77,14 +77,14 @@ def test_subtree_port_default_applies_when_unbound(tmp_path: Path) -> None:
     path = write(tmp_path, "file.xml", f"""
         <root BTCPP_format="4" main_tree_to_execute="Main">
           <BehaviorTree ID="Main">
-            <SubTree ID="Stage" name="only"/>
+            <SubTree ID="Stage" name="only" result="{{r}}"/>
           </BehaviorTree>
         {STAGE}
         </root>
     """)
     tree = load(path)
     tick(tree)
-    assert bb("/only/result") == 9.5  # unbound output: the instance's private key
+    assert bb("/r") == 9.5  # v unbound: its default 9.5
 
 
 def test_node_overrides_by_name_and_by_path(tmp_path: Path) -> None:

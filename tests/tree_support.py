@@ -173,7 +173,7 @@ def bb(key: str) -> Any:
     return py_trees.blackboard.Blackboard.get(key)
 
 
-STAGE = """
+STAGE_TREE = """
   <BehaviorTree ID="Stage">
     <Sequence name="steps">
       <ForceSuccess name="guard"><ReadValue name="peek" value="{tmp}"/></ForceSuccess>
@@ -182,35 +182,39 @@ STAGE = """
       <WriteValue name="export" value="{tmp}" out="{result}"/>
     </Sequence>
   </BehaviorTree>
-  <TreeNodesModel>
+"""
+STAGE_MODEL = """
     <SubTree ID="Stage">
       <input_port name="v" type="float" default="9.5">value to pass through</input_port>
       <output_port name="result" type="float">the value, exported</output_port>
     </SubTree>
-  </TreeNodesModel>
 """
+STAGE = f"{STAGE_TREE}  <TreeNodesModel>{STAGE_MODEL}  </TreeNodesModel>\n"
 
-MAIN_WITH_STAGES = """
+MAIN_TREE = """
   <BehaviorTree ID="Main">
     <Sequence name="main">
       <SubTree ID="Stage" name="a" v="1.5" result="{ra}"/>
       <SubTree ID="Stage" name="b" v="{vb}" result="{rb}"/>
     </Sequence>
   </BehaviorTree>
-  <TreeNodesModel>
+"""
+MAIN_MODEL = """
     <SubTree ID="Main">
       <input_port name="vb" type="float" default="2.5">value for stage b</input_port>
       <input_port name="label" type="str" default="x">unused</input_port>
     </SubTree>
-  </TreeNodesModel>
 """
+MAIN_WITH_STAGES = f"{MAIN_TREE}  <TreeNodesModel>{MAIN_MODEL}  </TreeNodesModel>\n"
 
 
 def stages_file(tmp_path: Path) -> Path:
+    # One <TreeNodesModel> per file: BT.CPP refuses a second one.
     return write(tmp_path, "file.xml", f"""
         <root BTCPP_format="4" main_tree_to_execute="Main">
-        {MAIN_WITH_STAGES}
-        {STAGE}
+        {MAIN_TREE}
+        {STAGE_TREE}
+          <TreeNodesModel>{MAIN_MODEL}{STAGE_MODEL}</TreeNodesModel>
         </root>
     """)
 
@@ -220,3 +224,11 @@ def assert_problem(error: TreeError, path: Path, line: int, *words: str) -> None
     assert f"file.xml:{line}:" in text, text
     for word in words:
         assert word in text, text
+
+
+def assert_warning(tree: LoadedTree, path: Path, line: int, *words: str) -> None:
+    """``tree`` loaded with a warning at ``path:line`` that says every one of ``words``."""
+    texts = [str(warning) for warning in tree.warnings]
+    matching = [text for text in texts if text.startswith(f"{path}:{line}: ")
+                and all(word in text for word in words)]
+    assert matching, texts

@@ -94,8 +94,10 @@ class _Building:
             if isinstance(child, etree._Entity):
                 self.error(doc.where(element), "entity references are refused")
         if has_text:
-            self.error(doc.where(element), f"<{element.tag}> contains text; tree elements "
-                                           "take only attributes and child elements")
+            # BT.CPP counts and builds child elements only: text in a tree element is ignored.
+            self.warn(doc.where(element), f"<{element.tag}> contains text, which is ignored as "
+                                          "BT.CPP ignores it (tree elements take attributes and "
+                                          "child elements; use _description for notes)")
 
     def check_child_count(self, cls: type, count: int, where: str, label: str) -> bool:
         kind = _kind(cls)
@@ -118,12 +120,18 @@ class _Building:
             if name is None:
                 continue
             where = doc.where(element, "name")
-            if not name.strip() or "/" in name:
-                self.error(where, f"invalid node name {name!r}: it must be non-empty and "
-                                  "contain no '/' (names form the node paths)")
-            elif name in taken:
-                self.error(where, f"two siblings are named '{name}' (the other at "
-                                  f"{taken[name]}): node paths must be unique")
+            # BT.CPP takes any name (validateInstanceName refuses only control characters);
+            # here names also form node paths, which a '/' or a twin name makes ambiguous.
+            if not name.strip():
+                self.error(where, f"invalid node name {name!r}: it must be non-empty")
+            elif "/" in name:
+                self.warn(where, f"node name {name!r} contains '/', which also separates the "
+                                 "names of a node path: --set and logs may not tell this node "
+                                 "from a deeper one")
+            elif name in taken and element.tag != "SubTree":
+                self.warn(where, f"two siblings are named '{name}' (the other at "
+                                 f"{taken[name]}): both load, but their node paths are the "
+                                 "same, so --set and logs cannot tell them apart")
             taken.setdefault(name, where)
         names = []
         next_number: dict[str, int] = {}  # base -> the next suffix to try: linear, not quadratic

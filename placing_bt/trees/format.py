@@ -28,7 +28,26 @@ PORT_TYPES: dict[str, Any] = {
     "list[float]": list[float], "std::vector<double>": list[float],
     "std::vector<float>": list[float],
     "any": "any", "BT::AnyTypeAllowed": "any", "BT::Any": "any",
+    "BT::NodeStatus": str, "NodeStatus": str,  # a status name: SUCCESS, FAILURE...
 }
+
+_CXX11_STRING = re.compile(r"std::(?:__cxx11::)?basic_string<char, ?std::char_traits<char>, ?"
+                           r"std::allocator<char> ?>")
+_ALLOCATOR = re.compile(r", ?std::allocator<[^<>]*(?:<[^<>]*>)?[^<>]*> ?")
+
+
+def port_type_of(text: str) -> Any:
+    """The port type a model's ``type="..."`` names, or None when it names none we know.
+
+    Takes the names as written by hand and as BT.CPP's model export writes them, demangled:
+    ``std::vector<double, std::allocator<double> >`` is ``std::vector<double>``,
+    ``std::__cxx11::basic_string<char, ...>`` is ``std::string``.
+    """
+    written = " ".join(text.split())
+    if written in PORT_TYPES:
+        return PORT_TYPES[written]
+    normal = _ALLOCATOR.sub("", _CXX11_STRING.sub("std::string", written))
+    return PORT_TYPES.get(re.sub(r" >", ">", normal))
 _METADATA_ATTRIBUTES = ("_description", "_uid", "_fullpath")  # what Groot2 writes on nodes
 
 _REFUSED_ATTRIBUTES: dict[str, str] = {
@@ -63,6 +82,22 @@ _ROOT_KEY = re.compile(r"^\{@([A-Za-z_][A-Za-z0-9_]*)\}$")
 
 TREE_FILE_MAX_BYTES = 4 * 1024 * 1024  # a 16,000-node tree is ~0.5 MB; the shipped ones < 10 kB
 SHIPPED_TREES = Path(__file__).resolve().parents[2] / "trees"  # the project's own library
+
+
+# What BT.CPP 4.10 refuses in a tree or node type name (findForbiddenChar, src/basic_types.cpp;
+# validateModelName, src/xml_parsing.cpp): characters that break XML or file names.
+_FORBIDDEN_IN_MODEL_NAMES = " \t\n\r<>&\"'/\\:*?|."
+
+
+def model_name_problem(name: str) -> str | None:
+    """Why BT.CPP 4.10 refuses ``name`` as a tree ID, or None when it takes it."""
+    if name in ("Root", "root"):
+        return "'Root' is a reserved name (BT.CPP refuses it as a tree ID)"
+    for char in name:
+        if char in _FORBIDDEN_IN_MODEL_NAMES or ord(char) < 32 or ord(char) == 127:
+            return (f"the ID contains {char!r}, which BT.CPP refuses in a tree ID (no spaces "
+                    "or any of < > & \" ' / \\ : * ? | .)")
+    return None
 
 
 # --- helpers ---------------------------------------------------------------------------------

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gc
+import logging
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -33,6 +34,8 @@ from placing_bt.trees.records import (
     _TreeDef,
 )
 from placing_bt.trees.subtrees import _SubTrees
+
+_LOG = logging.getLogger("placing_bt.trees")
 
 
 def load_tree(path: str | Path, *, overrides: Mapping[str, str] | None = None,
@@ -100,6 +103,7 @@ class _Loader(_Reading, _Models, _Building, _Bindings, _Conditions, _SubTrees, _
         self.overrides = overrides
         self.node_overrides = node_overrides
         self.problems: list[Problem] = []
+        self.warnings: list[Problem] = []
         self._seen: set[Problem] = set()
         self.documents: dict[Path, _Document] = {}
         self.trees: dict[str, _TreeDef] = {}
@@ -121,6 +125,14 @@ class _Loader(_Reading, _Models, _Building, _Bindings, _Conditions, _SubTrees, _
         if problem not in self._seen:  # a subtree used twice reports its problems once
             self._seen.add(problem)
             self.problems.append(problem)
+
+    def warn(self, where: str, message: str) -> None:
+        """Note input that BT.CPP accepts and that loads here too, with the same meaning."""
+        file, _, line = where.rpartition(":")
+        problem = Problem(file, int(line), message)
+        if problem not in self._seen:
+            self._seen.add(problem)
+            self.warnings.append(problem)
 
     def raise_if_problems(self) -> None:
         if self.problems:
@@ -148,10 +160,13 @@ class _Loader(_Reading, _Models, _Building, _Bindings, _Conditions, _SubTrees, _
             self.check_reactive_parents(root)
         self.raise_if_problems()
         assert root is not None
+        for warning in self.warnings:
+            _LOG.warning("%s (warning)", warning)
         return LoadedTree(root=root, tree_id=main_id, file=path, ports=ports,
                           sources=self.sources, leaves=self.leaves,
                           subtree_ports={tree_id: tuple(model.ports.values())
-                                         for tree_id, model in self.models.items()})
+                                         for tree_id, model in self.models.items()},
+                          warnings=tuple(self.warnings))
 
     def where_of_tree(self, tree_id: str) -> str:
         definition = self.trees[tree_id]

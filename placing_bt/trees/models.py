@@ -14,6 +14,7 @@ from placing_bt.ports import (
     Port,
     PortTypeError,
     convert_literal,
+    reference_key,
     type_name,
 )
 from placing_bt.trees.format import (
@@ -21,8 +22,8 @@ from placing_bt.trees.format import (
     _KEY_NAME,
     _MODEL_TAGS,
     _PORT_TAGS,
-    PORT_TYPES,
     _children,
+    port_type_of,
 )
 from placing_bt.trees.records import (
     _Bound,
@@ -51,9 +52,10 @@ class _Models:
             if element.tag == "SubTree":
                 self.read_subtree_model(doc, element, model_id)
             elif model_id not in self.palette:
-                # Node models only document palette nodes; one we lack is a typo or a stale file.
-                self.error(where, f"model of unknown node '{model_id}'"
-                                  f"{_did_you_mean(model_id, self.palette)}")
+                # BT.CPP reads only SubTree models; a node model is documentation for Groot2,
+                # and one of a node nobody registered is a typo or a stale file.
+                self.warn(where, f"model of unknown node '{model_id}' is ignored, as BT.CPP "
+                                 f"ignores node models{_did_you_mean(model_id, self.palette)}")
 
     def read_subtree_model(self, doc: _Document, element: etree._Element, tree_id: str) -> None:
         where = doc.where(element)
@@ -97,21 +99,20 @@ class _Models:
                               f"and _ (got {name!r})")
             return None
         type_text = element.get("type", "any")
-        port_type = PORT_TYPES.get(type_text)
+        port_type = port_type_of(type_text)
         if port_type is None:
-            self.error(doc.where(element, "type"), f"port '{name}': unknown type '{type_text}' "
-                       f"(use str, float, int, bool, list[float] or any, or BT.CPP's "
-                       "std::string, double, int, unsigned int, std::vector<double>, "
-                       "BT::AnyTypeAllowed)")
-            return None
+            # BT.CPP does not read the type of a SubTree model's port: the port is untyped.
+            self.warn(doc.where(element, "type"), f"port '{name}': type '{type_text}' is not "
+                      "one this loader checks (str, float, int, bool, list[float], any and "
+                      "BT.CPP's names of them): the port is untyped, as BT.CPP reads SubTree "
+                      "model ports")
+            port_type = "any"
         default = self.port_default(doc, element, name, direction, port_type)
         if not ok or default is _INVALID:
             return None
         description = element.get("description") or (element.text or "").strip()
-        if direction is Direction.OUTPUT:
-            # BT.CPP takes an output's default as the key it writes when the instance does not
-            # remap it; our loader does the same through the subtree's own scope.
-            return Port(name, direction, port_type, None, description)
+        # An output's default is the outer key an instance that does not remap it writes
+        # (BT.CPP takes a model default as the instance's remapping: "{out_result}").
         return Port(name, direction, port_type, default, description)
 
     def port_default(self, doc: _Document, element: etree._Element, name: str,
@@ -121,10 +122,13 @@ class _Models:
             return None
         where = doc.where(element, "default")
         if direction is not Direction.INPUT:
-            if text.strip() in ("", "{=}", f"{{{name}}}"):
-                return None  # the key of the same name: what an unbound output writes anyway
-            self.error(where, f"port '{name}': an output's default must name its own key "
-                              f"({{{name}}} or {{=}}); bind another key on the SubTree instance")
+            if text.strip() in ("{=}", ""):
+                return f"{{{name}}}"  # the key of the same name
+            if reference_key(text) is not None:
+                return text.strip()
+            self.error(where, f"port '{name}': an output's default must be a blackboard key "
+                              f"like {{{name}}} (the key an instance that does not remap it "
+                              f"writes), got '{text}'")
             return _INVALID
         if port_type == "any":
             return text

@@ -12,11 +12,20 @@ from placing_bt.inputs import read_regular_file
 from placing_bt.trees.format import (
     TREE_FILE_MAX_BYTES,
     _children,
+    model_name_problem,
 )
+from placing_bt.trees.lenient import repair
 from placing_bt.trees.records import (
     _Document,
     _TreeDef,
 )
+
+
+def _parse_xml(data: bytes) -> etree._Element:
+    # No DTDs, no entity expansion, no network: a tree file is data, never a fetch.
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
+                             huge_tree=False, remove_comments=False)
+    return etree.fromstring(data, parser)
 
 
 class _Reading:
@@ -57,14 +66,30 @@ class _Reading:
             self.error(f"{display}:{line}", f"<!{declaration.group(1)}> is refused: tree files "
                                             "are read without DTDs or entity expansion")
             return None
-        parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
-                                 huge_tree=False, remove_comments=False)
         try:
-            root = etree.fromstring(data, parser)
-        except etree.XMLSyntaxError as error:
-            self.error(f"{display}:{error.lineno or 1}", f"XML syntax error: {error.msg}")
-            return None
+            root = _parse_xml(data)
+        except etree.XMLSyntaxError as strict_error:
+            root = self.parse_lenient(text, display, strict_error)
+            if root is None:
+                return None
         return _Document(path, display, lines, root)
+
+    def parse_lenient(self, text: str, display: str,
+                      strict_error: etree.XMLSyntaxError) -> etree._Element | None:
+        """Parse what BT.CPP's parser accepts (see ``lenient``), each repair a warning."""
+        repaired, notes = repair(text)
+        error = strict_error
+        if notes:
+            try:
+                root = _parse_xml(repaired.encode("utf-8"))
+            except etree.XMLSyntaxError as lenient_error:
+                error = lenient_error
+            else:
+                for line, message in notes:
+                    self.warn(f"{display}:{line}", message)
+                return root
+        self.error(f"{display}:{error.lineno or 1}", f"XML syntax error: {error.msg}")
+        return None
 
     def check_root(self, doc: _Document) -> None:
         root = doc.root
@@ -75,9 +100,10 @@ class _Reading:
             return
         version = root.get("BTCPP_format")
         if version is None:
-            self.error(where, "<root> needs BTCPP_format=\"4\": BT.CPP 4 guesses the version of "
-                              "a file without it, and a v3 file reads differently; add "
-                              "BTCPP_format=\"4\" if this is a v4 file")
+            # BT.CPP 4.10 reads such a file as version 4 and prints a warning
+            # (src/xml_parsing.cpp, loadDocImpl).
+            self.warn(where, "<root> has no BTCPP_format: read as BTCPP_format=\"4\", as BT.CPP "
+                             "4 reads it (a v3 file reads differently; add BTCPP_format=\"4\")")
         elif version != "4":
             self.error(doc.where(root, "BTCPP_format"),
                        f"BTCPP_format=\"{version}\" is not supported: only version 4")
@@ -90,6 +116,14 @@ class _Reading:
         elif element.tag == "BehaviorTree":
             self.register_tree(doc, element)
         elif element.tag == "TreeNodesModel":
+            first = next(other for other in _children(doc.root) if other.tag == "TreeNodesModel")
+            if first is not element:
+                # BT.CPP 4.10: "Only a single node <TreeNodesModel> is supported"
+                # (src/xml_parsing.cpp, VerifyXML).
+                self.error(doc.where(element), "a second <TreeNodesModel> in one file (the "
+                           f"first at {doc.where(first)}): BT.CPP reads only one; put every "
+                           "model in one <TreeNodesModel>")
+                return
             self.read_models(doc, element)
         else:
             self.error(doc.where(element), f"unexpected <{element.tag}> in <root> (expected "
@@ -128,6 +162,10 @@ class _Reading:
             self.anonymous += 1
         if not tree_id:
             self.error(where, "<BehaviorTree> has an empty ID")
+            return
+        problem = model_name_problem(tree_id)
+        if problem:
+            self.error(doc.where(element, "ID"), f"<BehaviorTree ID=\"{tree_id}\">: {problem}")
             return
         for name in element.attrib:
             if name != "ID" and not name.startswith("_"):

@@ -47,6 +47,8 @@ class LoadedTree:
     ``ports``: the main tree's declared ports, name -> (Port, value in effect; None for
     outputs). ``sources``: node path -> "file:line" of its element. ``leaves``: leaf nodes in
     document order. ``subtree_ports``: declared ports of every tree in the files (for Groot2).
+    ``warnings``: input that BT.CPP accepts and that loads unchanged in meaning, but that a
+    stricter reader would refuse (docs/INPUTS.md lists them), as "file:line: message".
     """
 
     root: Behaviour
@@ -56,6 +58,7 @@ class LoadedTree:
     sources: dict[str, str]
     leaves: list[Behaviour]
     subtree_ports: dict[str, tuple[Port, ...]] = field(default_factory=dict)
+    warnings: tuple[Problem, ...] = ()
 
     def node(self, path: str) -> Behaviour:
         """The behaviour at ``path`` (names from the root joined by "/")."""

@@ -103,7 +103,8 @@ class _SubTrees:
             else:
                 bindings[attribute.name] = bound
         if model is not None and not autoremap:
-            ok = self.unbound_subtree_ports(model, bindings, doc.where(element), label) and ok
+            ok = self.unbound_subtree_ports(model, bindings, outer, path, doc.where(element),
+                                            label) and ok
         if not ok:
             return None
         return _Scope(prefix, tree_id, bindings, bool(autoremap), outer)
@@ -128,9 +129,10 @@ class _SubTrees:
             return port
         used = self.keys_used(definition.element)
         if used is not None and attribute.name not in used:
-            self.error(attribute.where, f"{attribute.label}: its tree never uses "
-                       f"{{{attribute.name}}}{_did_you_mean(attribute.name, used)}")
-            return None
+            # BT.CPP remaps it all the same (nothing reads it): a typo or a leftover.
+            self.warn(attribute.where, f"{attribute.label}: its tree never uses "
+                      f"{{{attribute.name}}}{_did_you_mean(attribute.name, used)}, so "
+                      f"{attribute.name}=\"{attribute.text}\" has no effect")
         return Port(attribute.name, Direction.INOUT, "any")
 
     def bind_subtree_port(self, attribute: _Attribute, port: Port, outer: _Scope,
@@ -176,21 +178,33 @@ class _SubTrees:
             self.error(attribute.where, f"{attribute.label}: port '{port.name}': {error}")
             return None
 
-    def unbound_subtree_ports(self, model: _Model, bindings: dict[str, _Bound], where: str,
-                              label: str) -> bool:
-        """Unbound declared inputs take their default; one without a default is an error."""
+    def unbound_subtree_ports(self, model: _Model, bindings: dict[str, _Bound], outer: _Scope,
+                              path: str, where: str, label: str) -> bool:
+        """A declared port the instance does not remap takes its default; one without a
+        default is an error, whatever its direction (BT.CPP 4.10, src/xml_parsing.cpp: "is
+        defining a mandatory port called [...], but you are not remapping it")."""
         ok = True
         for port in model.ports.values():
-            if port.name in bindings or port.direction is not Direction.INPUT:
+            if port.name in bindings:
                 continue
+            port_where = model.port_lines[port.name]
             if port.default is None:
                 self.error(where, f"{label}: missing required port '{port.name}' "
-                                  f"({port.type_name}; declared at {model.port_lines[port.name]}"
-                                  " without a default)")
+                                  f"({port.type_name}; declared at {port_where} without a "
+                                  "default): remap it on the instance, or give the model a "
+                                  "default")
                 ok = False
-                continue
-            bindings[port.name] = _Text(format_literal(port.default), port.default,
-                                        port.type != "any", model.port_lines[port.name])
+            elif port.direction is not Direction.INPUT:
+                # "{key}": as if the instance had written port="{key}"
+                default = _Attribute(port.name, str(port.default), port_where, label)
+                bound = self.bind_subtree_port(default, port, outer, path)
+                if bound is None:
+                    ok = False
+                else:
+                    bindings[port.name] = bound
+            else:
+                bindings[port.name] = _Text(format_literal(port.default), port.default,
+                                            port.type != "any", port_where)
         return ok
 
     def keys_used(self, tree: etree._Element) -> set[str] | None:
