@@ -425,13 +425,17 @@ def test_a_subtree_attribute_its_tree_never_uses_is_a_warning(tmp_path: Path) ->
 
 
 def test_btcpp_model_type_names_and_unknown_types(tmp_path: Path) -> None:
-    path = write(tmp_path, "file.xml", """
+    """Type names as BT.CPP's model export writes them (demangled, XML-escaped)."""
+    vector = "std::vector&lt;double, std::allocator&lt;double&gt; &gt;"
+    string = ("std::__cxx11::basic_string&lt;char, std::char_traits&lt;char&gt;, "
+              "std::allocator&lt;char&gt; &gt;")
+    path = write(tmp_path, "file.xml", f"""
         <root BTCPP_format="4" main_tree_to_execute="Main">
           <BehaviorTree ID="Main"><Sleep msec="1"/></BehaviorTree>
           <TreeNodesModel>
             <SubTree ID="Main">
-              <input_port name="gains" type="std::vector&lt;double, std::allocator&lt;double&gt; &gt;" default="1;2"/>
-              <input_port name="label" type="std::__cxx11::basic_string&lt;char, std::char_traits&lt;char&gt;, std::allocator&lt;char&gt; &gt;" default="x"/>
+              <input_port name="gains" type="{vector}" default="1;2"/>
+              <input_port name="label" type="{string}" default="x"/>
               <input_port name="status" type="BT::NodeStatus" default="SUCCESS"/>
               <input_port name="pose" type="geometry_msgs::msg::PoseStamped" default="p"/>
             </SubTree>
