@@ -9,11 +9,13 @@ documented semantics in ``test_trycatch_documented_semantics`` instead.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 from btcpp_oracle import PERIOD_S, Case, btcpp_available, compare, run_btcpp, run_ours
 
+from placing_bt.behaviours.base import PortedBehaviour
 from placing_bt.behaviours.control import BTCPP_BUILTINS
 
 pytestmark = pytest.mark.skipif(not btcpp_available(),
@@ -394,3 +396,86 @@ def test_a_loop_over_a_text_entry_leaves_it_whole(tag: str, text: str, last: str
     trace = run_ours(Case("loop_text_entry", xml, {"A": "S", "B": "S", "C": "S"}, 7))
     assert trace.counts == {"A": (3, 3, 0), "B": (3, 3, 0), "C": (1, 1, 0)}
     assert trace.statuses == ["RUNNING"] * 6 + ["SUCCESS"]
+
+
+# --- trees BT.CPP accepts that strict XML or a strict reader would not ------------------------
+@dataclass(frozen=True)
+class RawCase(Case):
+    """A case whose whole file is ``xml`` (for what lies outside ``<BehaviorTree>``)."""
+
+    warns: bool = True  # loads here with a warning (lenient input), not silently
+
+    def document(self) -> str:
+        return self.xml
+
+
+def _main(body: str, extra: str = "", root: str = 'BTCPP_format="4" ') -> str:
+    return (f'<root {root}main_tree_to_execute="Main">\n<BehaviorTree ID="Main">\n{body}\n'
+            f"</BehaviorTree>\n{extra}</root>\n")
+
+
+_SUB = '<BehaviorTree ID="Sub"><Sequence><B/><Script code="r:=69; state:=1"/></Sequence>' \
+       "</BehaviorTree>\n"
+LENIENT_CASES: list[RawCase] = [
+    # BT.CPP's tutorial t09 writes scripts with a bare && and <
+    RawCase("bare_ampersand_and_less_than", _main(
+        '<Sequence><Script code="n:=1; ok:= n<2 && n>0"/><ScriptCondition code="ok && n<2"/>'
+        "<A/></Sequence>"), {"A": "S"}, 1),
+    RawCase("text_in_tree_and_before_root", "exported by a tool\n" + _main(
+        "a note & more <Sequence><A/></Sequence>"), {"A": "S"}, 1),
+    RawCase("no_format", _main("<A/>", root=""), {"A": "R,S"}, 2),
+    RawCase("subtree_attribute_never_used", _main(
+        '<Sequence><SubTree ID="Sub" unused="1"/><A/></Sequence>', _SUB), {"A": "S", "B": "S"},
+        1),
+    # BT.CPP's tutorial t14: an output's model default is the key an instance writes
+    RawCase("subtree_model_output_default", _main(
+        '<Sequence><SubTree ID="Sub" state="{s}"/><ScriptCondition code="o == 69 &amp;&amp; '
+        's == 1"/><A/></Sequence>', _SUB + '<TreeNodesModel><SubTree ID="Sub">'
+        '<output_port name="r" default="{o}"/><output_port name="state"/></SubTree>'
+        "</TreeNodesModel>\n"), {"A": "S", "B": "S"}, 1, warns=False),
+    RawCase("twin_names_and_slash", _main(
+        '<Sequence><A name="x"/><B name="x"/><AlwaysSuccess name="a/b"/></Sequence>'),
+        {"A": "S", "B": "R,S"}, 2),
+    RawCase("exported_model_types_and_unknown_node_model", _main(
+        "<A/>", '<TreeNodesModel><Action ID="NotRegistered"><input_port name="g" '
+        'type="std::vector&lt;double, std::allocator&lt;double&gt; &gt;"/></Action>'
+        '<SubTree ID="Main"><input_port name="s" type="BT::NodeStatus" default="SUCCESS"/>'
+        "</SubTree></TreeNodesModel>\n"), {"A": "S"}, 1),
+]
+
+
+@pytest.mark.parametrize("case", LENIENT_CASES, ids=lambda case: case.name)
+def test_what_btcpp_accepts_loads_with_a_warning_and_runs_the_same(case: RawCase,
+                                                                   tmp_path: Path) -> None:
+    from placing_bt.trees import load_tree  # noqa: PLC0415
+
+    btcpp, ours = compare(case)
+    assert ours.statuses == btcpp.statuses, f"BT.CPP {btcpp}\nours   {ours}"
+    assert ours.counts == btcpp.counts, f"BT.CPP {btcpp}\nours   {ours}"
+    path = tmp_path / "case.xml"
+    path.write_text(case.document())
+    palette = {tag: type(tag, (PortedBehaviour,), {}) for tag in case.leaves}
+    assert bool(load_tree(path, palette=palette).warnings) is case.warns
+
+
+REFUSED_CASES: list[RawCase] = [
+    RawCase("two_async_children_of_a_reactive_sequence", _main(
+        "<ReactiveSequence><AsyncSequence><A/><B/></AsyncSequence>"
+        "<AsyncSequence><A/><B/></AsyncSequence></ReactiveSequence>"), {"A": "S", "B": "S"}),
+    RawCase("two_tree_node_models", _main("<A/>", "<TreeNodesModel/><TreeNodesModel/>\n"),
+            {"A": "S"}),
+    RawCase("model_output_without_default", _main(
+        '<SubTree ID="Sub"/>', _SUB + '<TreeNodesModel><SubTree ID="Sub">'
+        '<output_port name="r"/></SubTree></TreeNodesModel>\n'), {"B": "S"}),
+    RawCase("text_after_root", _main("<A/>") + "trailer\n", {"A": "S"}),
+]
+
+
+@pytest.mark.parametrize("case", REFUSED_CASES, ids=lambda case: case.name)
+def test_what_btcpp_refuses_is_refused(case: RawCase) -> None:
+    from placing_bt.trees import TreeError  # noqa: PLC0415
+
+    with pytest.raises(RuntimeError):
+        run_btcpp(case)
+    with pytest.raises(TreeError):
+        run_ours(case)

@@ -3,6 +3,7 @@ with a did-you-mean where a name is close. Helpers: tests/tree_support.py."""
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import pytest
@@ -380,24 +381,29 @@ def test_unescaped_ampersand_and_less_than_in_attributes_are_read_as_written(
     assert tick(tree) is Status.SUCCESS
 
 
-def test_text_outside_root_and_inside_tree_elements_is_ignored(tmp_path: Path) -> None:
-    path = write(tmp_path, "file.xml", """
-        exported by some tool
+def test_text_before_root_and_inside_tree_elements_is_ignored(tmp_path: Path) -> None:
+    body = """
         <root BTCPP_format="4" main_tree_to_execute="Main">
           <BehaviorTree ID="Main">
             a note & more
             <IsReady/>
           </BehaviorTree>
         </root>
-        trailer
-    """)
+    """
+    path = write(tmp_path, "file.xml", "exported by some tool\n" + textwrap.dedent(body))
     tree = load(path)
-    assert_warning(tree, path, 1, "text outside the <root> element is ignored")
-    assert_warning(tree, path, line_of(path, "trailer"), "text outside the <root>")
+    assert_warning(tree, path, 1, "text before the <root> element is ignored")
     assert_warning(tree, path, line_of(path, "a note"), "unescaped '&'")
     assert_warning(tree, path, line_of(path, "<BehaviorTree"), "<BehaviorTree> contains text",
                    "ignored")
     assert tick(tree) is Status.SUCCESS
+
+
+def test_text_after_root_stays_an_error(tmp_path: Path) -> None:
+    """tinyxml2 (BT.CPP's parser) refuses text after the root element too."""
+    path = write(tmp_path, "file.xml", '<root BTCPP_format="4"><BehaviorTree ID="Main">'
+                                       "<IsReady/></BehaviorTree></root>\ntrailer\n")
+    assert_problem(error_of(path), path, 2, "XML syntax error")
 
 
 def test_strict_xml_errors_stay_errors(tmp_path: Path) -> None:

@@ -2,9 +2,10 @@
 
 BT.CPP reads tree files with tinyxml2, which takes a bare ``&`` (``code="a && b"``) or ``<``
 (``code="x < 3"``) inside an attribute value as that character, a bare ``&`` in text likewise,
-and text outside the ``<root>`` element as nothing. lxml refuses all of these. ``repair`` turns
+and text before the ``<root>`` element as nothing. lxml refuses all of these. (Text after
+``</root>`` stays an error: tinyxml2 refuses it too.) ``repair`` turns
 such a file into the XML it means, character for character: ``&`` and ``<`` in attribute values
-become ``&amp;`` and ``&lt;`` (which lxml reads back as ``&`` and ``<``), text outside the root
+become ``&amp;`` and ``&lt;`` (which lxml reads back as ``&`` and ``<``), text before the root
 element becomes spaces. Newlines are kept, so every line number stays the file's own. Each
 repair is returned as ``(line, message)`` for the loader's warnings. Nothing else changes: the
 parser that reads the result still refuses DTDs, entities and network access.
@@ -23,7 +24,7 @@ _AMPERSAND = ("an unescaped '&' is read as '&', as BT.CPP's XML parser reads it 
               "&amp;: write it so for other XML tools)")
 _LESS_THAN = ("an unescaped '<' in an attribute value is read as '<', as BT.CPP's XML parser "
               "reads it (XML needs &lt;: write it so for other XML tools)")
-_OUTSIDE = ("text outside the <root> element is ignored, as BT.CPP ignores it (XML allows "
+_OUTSIDE = ("text before the <root> element is ignored, as BT.CPP ignores it (XML allows "
             "only comments there)")
 
 
@@ -34,6 +35,7 @@ class _Repair:
         self.notes: dict[tuple[int, str], None] = {}  # ordered, one note per line and kind
         self.newlines = [index for index, char in enumerate(text) if char == "\n"]
         self.depth = 0
+        self.root_seen = False  # text after the root element is left for lxml to refuse
 
     def line(self, offset: int) -> int:
         return bisect.bisect_left(self.newlines, offset) + 1
@@ -89,6 +91,7 @@ class _Repair:
         return index
 
     def count(self, start: int, end: int) -> None:
+        self.root_seen = True
         if self.text.startswith("</", start):
             self.depth -= 1
         elif self.text[end - 1] != "/":
@@ -97,7 +100,7 @@ class _Repair:
     def content(self, start: int, end: int) -> None:
         run = self.text[start:end]
         if self.depth <= 0:
-            if run.strip():
+            if run.strip() and not self.root_seen:
                 self.note(start + len(run) - len(run.lstrip()), _OUTSIDE)
                 run = re.sub(r"[^\n]", " ", run)
         else:
