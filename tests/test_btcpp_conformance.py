@@ -479,3 +479,70 @@ def test_what_btcpp_refuses_is_refused(case: RawCase) -> None:
         run_btcpp(case)
     with pytest.raises(TreeError):
         run_ours(case)
+
+
+# --- the built-ins' corners: RUNNING children, halts mid-run, SKIPPED children ---------------
+# Each wrapper holds "{c}" where the child under test goes; composites have a second child D.
+_DECORATORS: dict[str, str] = {
+    "Inverter": "<Inverter>{c}</Inverter>",
+    "ForceSuccess": "<ForceSuccess>{c}</ForceSuccess>",
+    "ForceFailure": "<ForceFailure>{c}</ForceFailure>",
+    "KeepRunningUntilFailure": "<KeepRunningUntilFailure>{c}</KeepRunningUntilFailure>",
+    "Repeat": '<Repeat num_cycles="2">{c}</Repeat>',
+    "RetryUntilSuccessful": '<RetryUntilSuccessful num_attempts="2">{c}</RetryUntilSuccessful>',
+    "RunOnce": "<RunOnce>{c}</RunOnce>",
+    "Precondition": '<Precondition if="true" else="FAILURE">{c}</Precondition>',
+    "Timeout": '<Timeout msec="100000">{c}</Timeout>',  # never fires within the case
+    "LoopInt": '<LoopInt queue="1;2" value="{{v}}">{c}</LoopInt>',
+    "SkipUnlessUpdated": '<Sequence><Script code="x:=1"/>'
+                         '<SkipUnlessUpdated entry="x">{c}</SkipUnlessUpdated></Sequence>',
+}
+_COMPOSITES: dict[str, str] = {
+    **{tag: f"<{tag}>{{c}}<D/></{tag}>" for tag in (
+        "Sequence", "AsyncSequence", "SequenceWithMemory", "Fallback", "AsyncFallback",
+        "ReactiveSequence", "ReactiveFallback", "Parallel", "ParallelAll")},
+    "IfThenElse": "<IfThenElse><AlwaysSuccess/>{c}<D/></IfThenElse>",
+    "WhileDoElse": "<WhileDoElse><AlwaysSuccess/>{c}<D/></WhileDoElse>",
+    "Switch2": '<Switch2 variable="1" case_1="1" case_2="2">{c}<D/><D/></Switch2>',
+}
+_SKIPPED_CHILD = '<A _skipIf="true"/>'
+CORNER_CASES: list[Case] = [
+    # a child that runs, succeeds, runs again and fails, under every decorator
+    *(Case(f"{tag}_running_child", wrapper.format(c="<A/>"), {"A": "R,R,S,R,F"}, 6,
+           nodes=(tag,)) for tag, wrapper in _DECORATORS.items()),
+    # halted mid-run: a reactive parent's condition C fails while the node under test runs
+    *(Case(f"{tag}_halted_mid_run", "<ReactiveSequence><C/>" + wrapper.format(c="<A/>")
+           + "</ReactiveSequence>", {"A": "R", "C": "S,S,F,S", "D": "R"}, 4, nodes=(tag,),
+           sync=("C",))
+      for tag, wrapper in {**_DECORATORS, **_COMPOSITES}.items()
+      if tag != "SkipUnlessUpdated"),  # 4.8.2 does not halt its child: see the test below
+    # a SKIPPED child under every decorator and composite
+    *(Case(f"{tag}_skipped_child", "<Sequence>" + wrapper.format(c=_SKIPPED_CHILD)
+           + "<B/></Sequence>", {"A": "S", "B": "S", "D": "S"}, 2, nodes=(tag,))
+      for tag, wrapper in {**_DECORATORS, **_COMPOSITES}.items()),
+    # every child of a composite SKIPPED: the composite is SKIPPED, and its parent moves on
+    *(Case(f"{tag}_all_skipped", "<Fallback>" + wrapper.format(c=_SKIPPED_CHILD)
+           .replace("<D/>", '<D _skipIf="true"/>') + "<B/></Fallback>",
+           {"A": "S", "B": "F", "D": "S"}, 2, nodes=(tag,))
+      for tag, wrapper in _COMPOSITES.items()),
+]
+
+
+@pytest.mark.parametrize("case", CORNER_CASES, ids=lambda case: case.name)
+def test_corners_same_as_btcpp(case: Case) -> None:
+    btcpp, ours = compare(case)
+    assert ours.statuses == btcpp.statuses, f"BT.CPP {btcpp}\nours   {ours}"
+    assert ours.counts == btcpp.counts, f"BT.CPP {btcpp}\nours   {ours}"
+
+
+def test_skip_unless_updated_halts_its_running_child() -> None:
+    """BT.CPP 4.10's EntryUpdatedDecorator::halt() halts its child (src/decorators/
+    updated_decorator.cpp, fixed by PR #1112); behaviortreepy's 4.8.2 leaves it running, so its
+    next tick resumes the child without a start. We follow 4.10."""
+    case = Case("skip_unless_updated_halted", "<ReactiveSequence><C/><Sequence>"
+                '<Script code="x:=1"/><SkipUnlessUpdated entry="x"><A/></SkipUnlessUpdated>'
+                "</Sequence></ReactiveSequence>", {"A": "R", "C": "S,S,F,S"}, 4, sync=("C",))
+    btcpp, ours = compare(case)
+    assert btcpp.counts["A"] == (1, 3, 0)
+    assert ours.counts["A"] == (2, 3, 1)
+    assert ours.statuses == btcpp.statuses == ["RUNNING", "RUNNING", "FAILURE", "RUNNING"]

@@ -226,13 +226,17 @@ class KeepRunningUntilFailure(ControlDecorator):
     """Run the child again and again until it fails.
 
     - child SUCCESS -> RUNNING (the child restarts on the next tick);
-    - child FAILURE -> FAILURE (the child's reason stands); RUNNING / SKIPPED pass through.
+    - child FAILURE -> FAILURE (the child's reason stands); RUNNING passes through;
+    - child SKIPPED -> RUNNING: BT.CPP 4.10 returns the status it set before ticking the child
+      (keep_running_until_failure_node.h, the default branch), so it keeps running.
     """
 
     def run(self) -> TickGenerator:
         outcome = yield from self.tick_child()
         if outcome is Status.SUCCESS:
             self.halt_child()
+            return Status.RUNNING
+        if outcome is SKIPPED:
             return Status.RUNNING
         return outcome
 
