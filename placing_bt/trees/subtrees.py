@@ -195,6 +195,11 @@ class _SubTrees:
                                   "default")
                 ok = False
             elif port.direction is not Direction.INPUT:
+                if port.default == f"{{{port.name}}}":
+                    # Its own name: the instance's own key here (the shipped household trees
+                    # keep one result per object so). BT.CPP writes the parent's key of that
+                    # name instead; docs/trees.md lists this difference.
+                    continue
                 # "{key}": as if the instance had written port="{key}"
                 default = _Attribute(port.name, str(port.default), port_where, label)
                 bound = self.bind_subtree_port(default, port, outer, path)
