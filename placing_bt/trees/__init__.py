@@ -5,16 +5,19 @@ several ``<BehaviorTree>``, ``<SubTree>`` instances and ``<TreeNodesModel>`` por
 declarations), binds every attribute to a port of the node named by its tag (the palette,
 ``placing_bt.palette``), parses every script, and builds py_trees behaviours. Nothing in a file
 is handed to Python, and nothing is silently ignored: every problem is reported as
-"file:line: message", all of a file's problems in one ``TreeError``. The port rules are in
+"file:line: message", all of a file's problems in one ``TreeError``; what BT.CPP accepts and a
+strict reader would not (a bare ``&&`` in a script, text in an element...) loads with a
+warning in ``LoadedTree.warnings``. The port rules are in
 docs/PORT_CONNECTION_RULES.md, BT.CPP conformance in docs/trees.md.
 
 The XML is parsed by lxml (for line numbers) without DTDs, entity expansion or network access.
 
 Modules, one concept each: ``format`` (what the format allows), ``records`` (results, errors,
-documents, scopes), ``reading`` (files, includes), ``models`` (declared ports, the main tree),
-``building`` (nodes), ``bindings`` (attributes -> ports), ``conditions`` (scripts, pre/post
-conditions), ``subtrees`` (SubTree instances), ``checks`` (after building), ``loader`` (the
-``_Loader`` made of them, ``load_tree``).
+documents, scopes), ``lenient`` (what BT.CPP's XML parser accepts, repaired before lxml),
+``reading`` (files, includes), ``models`` (declared ports, the main tree), ``building``
+(nodes), ``bindings`` (attributes -> ports), ``conditions`` (scripts, pre/post conditions),
+``subtrees`` (SubTree instances), ``checks`` (after building), ``loader`` (the ``_Loader`` made
+of them, ``load_tree``).
 """
 
 from placing_bt.diagnostics import Problem
