@@ -514,6 +514,20 @@ def test_a_model_output_without_a_default_must_be_remapped(tmp_path: Path) -> No
                    "SubTree 'only' (Stage): missing required port 'result'", "remap it")
 
 
+def test_an_empty_output_default_is_no_default(tmp_path: Path) -> None:
+    """BT.CPP takes default="" for no default (defaultValueString().empty())."""
+    path = write(tmp_path, "file.xml", """
+        <root BTCPP_format="4" main_tree_to_execute="Main">
+          <BehaviorTree ID="Main"><SubTree ID="Sub" name="s"/></BehaviorTree>
+          <BehaviorTree ID="Sub"><WriteValue value="1" out="{r}"/></BehaviorTree>
+          <TreeNodesModel><SubTree ID="Sub"><output_port name="r" default=""/></SubTree>
+          </TreeNodesModel>
+        </root>
+    """)
+    assert_problem(error_of(path), path, line_of(path, 'name="s"'),
+                   "SubTree 's' (Sub): missing required port 'r'")
+
+
 def test_two_tree_node_models_in_one_file_are_refused(tmp_path: Path) -> None:
     path = write(tmp_path, "file.xml", """
         <root BTCPP_format="4">

@@ -122,7 +122,9 @@ class _Models:
             return None
         where = doc.where(element, "default")
         if direction is not Direction.INPUT:
-            if text.strip() in ("{=}", ""):
+            if not text.strip():
+                return None  # BT.CPP takes an empty default for none: the port is mandatory
+            if text.strip() == "{=}":
                 return f"{{{name}}}"  # the key of the same name
             if reference_key(text) is not None:
                 return text.strip()
