@@ -9,9 +9,13 @@ documented semantics in ``test_trycatch_documented_semantics`` instead.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from pathlib import Path
+
 import pytest
 from btcpp_oracle import PERIOD_S, Case, btcpp_available, compare, run_btcpp, run_ours
 
+from placing_bt.behaviours.base import PortedBehaviour
 from placing_bt.behaviours.control import BTCPP_BUILTINS
 
 pytestmark = pytest.mark.skipif(not btcpp_available(),
@@ -289,3 +293,254 @@ def test_trycatch_documented_semantics() -> None:
                           {"A": "S", "B": "R,F,S", "C": "R,S"}, 5))
     assert trace.statuses == ["RUNNING", "RUNNING", "FAILURE", "SUCCESS", "SUCCESS"]
     assert trace.counts == {"A": (3, 3, 0), "B": (3, 4, 0), "C": (1, 2, 0)}
+
+
+def _result(case: Case, run: object) -> list[str] | str:
+    """A run's statuses, or "error" when it raised (BT.CPP throws where we fail a node)."""
+    try:
+        statuses = run(case).statuses  # type: ignore[operator]
+    except RuntimeError:
+        return "error"
+    return statuses if statuses != ["FAILURE"] else "error"
+
+
+# --- subtrees: _autoremap never remaps a private key (one starting with '_') ----------------
+_INNER = '</BehaviorTree><BehaviorTree ID="Inner">'
+
+
+def test_autoremap_keeps_a_subtree_private_key_inside() -> None:
+    """The subtree's ``_p := 1`` stays in the subtree: the parent's ``_p`` is still 0, while
+    the public ``q`` reaches the parent (BT.CPP src/blackboard.cpp: IsPrivateKey)."""
+    case = Case("autoremap_private_write",
+                '<Sequence><Script code="_p:=0; q:=0"/><SubTree ID="Inner" _autoremap="true"/>'
+                '<ScriptCondition code="_p == 0 &amp;&amp; q == 1"/><A/></Sequence>'
+                + _INNER + '<Script code="_p:=1; q:=1"/>', {"A": "S"}, 1)
+    btcpp, ours = compare(case)
+    assert btcpp.statuses == ["SUCCESS"]
+    assert ours.statuses == btcpp.statuses and ours.counts == btcpp.counts
+
+
+def test_autoremap_does_not_show_a_parent_private_key() -> None:
+    """Reading the parent's ``_h`` from an autoremapped subtree fails there (BT.CPP throws:
+    no such entry), while reading the public ``h`` works."""
+    def case(key: str) -> Case:
+        return Case(f"autoremap_read_{key}",
+                    f'<Sequence><Script code="{key}:=5"/><SubTree ID="Inner" _autoremap="true"/>'
+                    f'<A/></Sequence>{_INNER}<ScriptCondition code="{key} == 5"/>',
+                    {"A": "S"}, 1)
+    assert _result(case("_h"), run_btcpp) == "error"
+    assert _result(case("_h"), run_ours) == "error"
+    assert _result(case("h"), run_btcpp) == _result(case("h"), run_ours) == ["SUCCESS"]
+
+
+# --- Switch: cases as written, numbers as std::from_chars reads them, scripting enums ---------
+@pytest.mark.parametrize(("variable", "case", "matches", "same_in_482"), [
+    ("b", " b", False, True), ("b", "b ", False, True), (" b", " b", True, True),
+    ("5", "5.0", True, True), ("-7", "-7.0", True, True), ("0.1", "0.10000001", True, True),
+    ("1e2", "100", True, True), ("x", "y", False, True),
+    # 4.8.2 read numbers with std::stoi/stod, which skip spaces and stop at junk; 4.10 does not
+    ("5", "+5", False, False), ("5", " 5", False, False), ("5abc", "5", False, False),
+])
+def test_switch_compares_cases_as_btcpp(variable: str, case: str, matches: bool,
+                                        same_in_482: bool) -> None:
+    """BT.CPP 4.10 compares text exactly (no trimming), then as numbers read by
+    std::from_chars over the whole text (src/controls/switch_node.cpp; tests/gtest_switch.cpp
+    RejectsTrailingCharacters: "5 " and "5abc" do not match "5"). Where behaviortreepy's 4.8.2
+    agrees, the whole trace is compared with it too."""
+    xml = (f'<Sequence><Script code="v:=\'{variable}\'"/>'
+           f'<Switch2 variable="{{v}}" case_1="{case}" case_2="zzz"><A/><B/><C/></Switch2>'
+           "</Sequence>")
+    btcpp, ours = compare(Case("switch_text", xml, {"A": "S", "B": "S", "C": "S"}, 1))
+    assert ours.counts["A"] == ((1, 1, 0) if matches else (0, 0, 0))
+    assert (ours.counts == btcpp.counts) is same_in_482, f"BT.CPP {btcpp}\nours   {ours}"
+
+
+def test_switch_matches_a_scripting_enum(tmp_path: Path) -> None:
+    """BT.CPP 4.10's Switch reads a registered enum name as its number on either side
+    (details::CheckStringEquality looks the text up in the enums first), so case_2="GREEN"
+    matches a variable 2 and a variable "GREEN". behaviortreepy cannot register enums."""
+    from placing_bt import blackboard  # noqa: PLC0415
+    from placing_bt.behaviours.control_base import outcome_of, tick_once  # noqa: PLC0415
+    from placing_bt.trees import load_tree  # noqa: PLC0415
+
+    for value in ("2", "'GREEN'"):
+        blackboard.reset()
+        path = tmp_path / "enum_switch.xml"
+        path.write_text(Case("enum_switch", (
+            f'<Sequence><Script code="v:={value}"/><Switch2 variable="{{v}}" case_1="RED" '
+            'case_2="GREEN"><AlwaysFailure/><AlwaysSuccess/><AlwaysFailure/></Switch2>'
+            "</Sequence>")).document())
+        tree = load_tree(path, enums={"RED": 1, "GREEN": 2})
+        tick_once(tree.root)
+        assert outcome_of(tree.root).name == "SUCCESS", value
+
+
+# --- LoopInt/LoopDouble/LoopString over a text entry ------------------------------------------
+@pytest.mark.parametrize(("tag", "text", "last"), [
+    ("LoopInt", "4;5;6", "6"), ("LoopDouble", "0.5;1.5;2.5", "2.5"),
+    ("LoopString", "a;b;c", "'c'"),
+])
+def test_a_loop_over_a_text_entry_leaves_it_whole(tag: str, text: str, last: str) -> None:
+    """BT.CPP 4.10 parses a text entry into a private queue each time the loop starts
+    (include/behaviortree_cpp/decorators/loop_node.h, "Accept string values ... Issue #1065"):
+    the entry stays the text, so a second loop over it iterates again. behaviortreepy's 4.8.2
+    predates this and runs these loops otherwise."""
+    xml = (f'<Sequence><Script code="q:=\'{text}\'"/>'
+           f'<{tag} queue="{{q}}" value="{{v}}"><A/></{tag}>'
+           f'<{tag} queue="{{q}}" value="{{v}}"><Sequence><B/>'
+           f'<Script code="last:=v"/></Sequence></{tag}>'
+           f'<ScriptCondition code="q == \'{text}\' &amp;&amp; last == {last}"/><C/>'
+           "</Sequence>")
+    trace = run_ours(Case("loop_text_entry", xml, {"A": "S", "B": "S", "C": "S"}, 7))
+    assert trace.counts == {"A": (3, 3, 0), "B": (3, 3, 0), "C": (1, 1, 0)}
+    assert trace.statuses == ["RUNNING"] * 6 + ["SUCCESS"]
+
+
+# --- trees BT.CPP accepts that strict XML or a strict reader would not ------------------------
+@dataclass(frozen=True)
+class RawCase(Case):
+    """A case whose whole file is ``xml`` (for what lies outside ``<BehaviorTree>``)."""
+
+    warns: bool = True  # loads here with a warning (lenient input), not silently
+
+    def document(self) -> str:
+        return self.xml
+
+
+def _main(body: str, extra: str = "", root: str = 'BTCPP_format="4" ') -> str:
+    return (f'<root {root}main_tree_to_execute="Main">\n<BehaviorTree ID="Main">\n{body}\n'
+            f"</BehaviorTree>\n{extra}</root>\n")
+
+
+_SUB = '<BehaviorTree ID="Sub"><Sequence><B/><Script code="r:=69; state:=1"/></Sequence>' \
+       "</BehaviorTree>\n"
+LENIENT_CASES: list[RawCase] = [
+    # BT.CPP's tutorial t09 writes scripts with a bare && and <
+    RawCase("bare_ampersand_and_less_than", _main(
+        '<Sequence><Script code="n:=1; ok:= n<2 && n>0"/><ScriptCondition code="ok && n<2"/>'
+        "<A/></Sequence>"), {"A": "S"}, 1),
+    RawCase("text_in_tree_and_before_root", "exported by a tool\n" + _main(
+        "a note & more <Sequence><A/></Sequence>"), {"A": "S"}, 1),
+    RawCase("no_format", _main("<A/>", root=""), {"A": "R,S"}, 2),
+    RawCase("subtree_attribute_never_used", _main(
+        '<Sequence><SubTree ID="Sub" unused="1"/><A/></Sequence>', _SUB), {"A": "S", "B": "S"},
+        1),
+    # BT.CPP's tutorial t14: an output's model default is the key an instance writes
+    RawCase("subtree_model_output_default", _main(
+        '<Sequence><SubTree ID="Sub" state="{s}"/><ScriptCondition code="o == 69 &amp;&amp; '
+        's == 1"/><A/></Sequence>', _SUB + '<TreeNodesModel><SubTree ID="Sub">'
+        '<output_port name="r" default="{o}"/><output_port name="state"/></SubTree>'
+        "</TreeNodesModel>\n"), {"A": "S", "B": "S"}, 1, warns=False),
+    RawCase("twin_names_and_slash", _main(
+        '<Sequence><A name="x"/><B name="x"/><AlwaysSuccess name="a/b"/></Sequence>'),
+        {"A": "S", "B": "R,S"}, 2),
+    RawCase("exported_model_types_and_unknown_node_model", _main(
+        "<A/>", '<TreeNodesModel><Action ID="NotRegistered"><input_port name="g" '
+        'type="std::vector&lt;double, std::allocator&lt;double&gt; &gt;"/></Action>'
+        '<SubTree ID="Main"><input_port name="s" type="BT::NodeStatus" default="SUCCESS"/>'
+        "</SubTree></TreeNodesModel>\n"), {"A": "S"}, 1),
+]
+
+
+@pytest.mark.parametrize("case", LENIENT_CASES, ids=lambda case: case.name)
+def test_what_btcpp_accepts_loads_with_a_warning_and_runs_the_same(case: RawCase,
+                                                                   tmp_path: Path) -> None:
+    from placing_bt.trees import load_tree  # noqa: PLC0415
+
+    btcpp, ours = compare(case)
+    assert ours.statuses == btcpp.statuses, f"BT.CPP {btcpp}\nours   {ours}"
+    assert ours.counts == btcpp.counts, f"BT.CPP {btcpp}\nours   {ours}"
+    path = tmp_path / "case.xml"
+    path.write_text(case.document())
+    palette = {tag: type(tag, (PortedBehaviour,), {}) for tag in case.leaves}
+    assert bool(load_tree(path, palette=palette).warnings) is case.warns
+
+
+REFUSED_CASES: list[RawCase] = [
+    RawCase("two_async_children_of_a_reactive_sequence", _main(
+        "<ReactiveSequence><AsyncSequence><A/><B/></AsyncSequence>"
+        "<AsyncSequence><A/><B/></AsyncSequence></ReactiveSequence>"), {"A": "S", "B": "S"}),
+    RawCase("two_tree_node_models", _main("<A/>", "<TreeNodesModel/><TreeNodesModel/>\n"),
+            {"A": "S"}),
+    RawCase("model_output_without_default", _main(
+        '<SubTree ID="Sub"/>', _SUB + '<TreeNodesModel><SubTree ID="Sub">'
+        '<output_port name="r"/></SubTree></TreeNodesModel>\n'), {"B": "S"}),
+    RawCase("text_after_root", _main("<A/>") + "trailer\n", {"A": "S"}),
+]
+
+
+@pytest.mark.parametrize("case", REFUSED_CASES, ids=lambda case: case.name)
+def test_what_btcpp_refuses_is_refused(case: RawCase) -> None:
+    from placing_bt.trees import TreeError  # noqa: PLC0415
+
+    with pytest.raises(RuntimeError):
+        run_btcpp(case)
+    with pytest.raises(TreeError):
+        run_ours(case)
+
+
+# --- the built-ins' corners: RUNNING children, halts mid-run, SKIPPED children ---------------
+# Each wrapper holds "{c}" where the child under test goes; composites have a second child D.
+_DECORATORS: dict[str, str] = {
+    "Inverter": "<Inverter>{c}</Inverter>",
+    "ForceSuccess": "<ForceSuccess>{c}</ForceSuccess>",
+    "ForceFailure": "<ForceFailure>{c}</ForceFailure>",
+    "KeepRunningUntilFailure": "<KeepRunningUntilFailure>{c}</KeepRunningUntilFailure>",
+    "Repeat": '<Repeat num_cycles="2">{c}</Repeat>',
+    "RetryUntilSuccessful": '<RetryUntilSuccessful num_attempts="2">{c}</RetryUntilSuccessful>',
+    "RunOnce": "<RunOnce>{c}</RunOnce>",
+    "Precondition": '<Precondition if="true" else="FAILURE">{c}</Precondition>',
+    "Timeout": '<Timeout msec="100000">{c}</Timeout>',  # never fires within the case
+    "LoopInt": '<LoopInt queue="1;2" value="{{v}}">{c}</LoopInt>',
+    "SkipUnlessUpdated": '<Sequence><Script code="x:=1"/>'
+                         '<SkipUnlessUpdated entry="x">{c}</SkipUnlessUpdated></Sequence>',
+}
+_COMPOSITES: dict[str, str] = {
+    **{tag: f"<{tag}>{{c}}<D/></{tag}>" for tag in (
+        "Sequence", "AsyncSequence", "SequenceWithMemory", "Fallback", "AsyncFallback",
+        "ReactiveSequence", "ReactiveFallback", "Parallel", "ParallelAll")},
+    "IfThenElse": "<IfThenElse><AlwaysSuccess/>{c}<D/></IfThenElse>",
+    "WhileDoElse": "<WhileDoElse><AlwaysSuccess/>{c}<D/></WhileDoElse>",
+    "Switch2": '<Switch2 variable="1" case_1="1" case_2="2">{c}<D/><D/></Switch2>',
+}
+_SKIPPED_CHILD = '<A _skipIf="true"/>'
+CORNER_CASES: list[Case] = [
+    # a child that runs, succeeds, runs again and fails, under every decorator
+    *(Case(f"{tag}_running_child", wrapper.format(c="<A/>"), {"A": "R,R,S,R,F"}, 6,
+           nodes=(tag,)) for tag, wrapper in _DECORATORS.items()),
+    # halted mid-run: a reactive parent's condition C fails while the node under test runs
+    *(Case(f"{tag}_halted_mid_run", "<ReactiveSequence><C/>" + wrapper.format(c="<A/>")
+           + "</ReactiveSequence>", {"A": "R", "C": "S,S,F,S", "D": "R"}, 4, nodes=(tag,),
+           sync=("C",))
+      for tag, wrapper in {**_DECORATORS, **_COMPOSITES}.items()
+      if tag != "SkipUnlessUpdated"),  # 4.8.2 does not halt its child: see the test below
+    # a SKIPPED child under every decorator and composite
+    *(Case(f"{tag}_skipped_child", "<Sequence>" + wrapper.format(c=_SKIPPED_CHILD)
+           + "<B/></Sequence>", {"A": "S", "B": "S", "D": "S"}, 2, nodes=(tag,))
+      for tag, wrapper in {**_DECORATORS, **_COMPOSITES}.items()),
+    # every child of a composite SKIPPED: the composite is SKIPPED, and its parent moves on
+    *(Case(f"{tag}_all_skipped", "<Fallback>" + wrapper.format(c=_SKIPPED_CHILD)
+           .replace("<D/>", '<D _skipIf="true"/>') + "<B/></Fallback>",
+           {"A": "S", "B": "F", "D": "S"}, 2, nodes=(tag,))
+      for tag, wrapper in _COMPOSITES.items()),
+]
+
+
+@pytest.mark.parametrize("case", CORNER_CASES, ids=lambda case: case.name)
+def test_corners_same_as_btcpp(case: Case) -> None:
+    btcpp, ours = compare(case)
+    assert ours.statuses == btcpp.statuses, f"BT.CPP {btcpp}\nours   {ours}"
+    assert ours.counts == btcpp.counts, f"BT.CPP {btcpp}\nours   {ours}"
+
+
+def test_skip_unless_updated_halts_its_running_child() -> None:
+    """BT.CPP 4.10's EntryUpdatedDecorator::halt() halts its child (src/decorators/
+    updated_decorator.cpp, fixed by PR #1112); behaviortreepy's 4.8.2 leaves it running, so its
+    next tick resumes the child without a start. We follow 4.10."""
+    case = Case("skip_unless_updated_halted", "<ReactiveSequence><C/><Sequence>"
+                '<Script code="x:=1"/><SkipUnlessUpdated entry="x"><A/></SkipUnlessUpdated>'
+                "</Sequence></ReactiveSequence>", {"A": "R", "C": "S,S,F,S"}, 4, sync=("C",))
+    btcpp, ours = compare(case)
+    assert btcpp.counts["A"] == (1, 3, 0)
+    assert ours.counts["A"] == (2, 3, 1)
+    assert ours.statuses == btcpp.statuses == ["RUNNING", "RUNNING", "FAILURE", "RUNNING"]
