@@ -63,7 +63,7 @@ class UnknownBackend(ValueError):
 
 # This project's own backend, by name, for a checkout whose installed metadata predates the
 # entry point (an editable install made earlier, or PYTHONPATH): a reference, not an import.
-_BUILT_IN = {"sim": "sim_world.backend:BACKEND"}
+_BUILT_IN = {"sim": "sim_world.backend:BACKEND", "ros2": "placing_ros2.backend:BACKEND"}
 
 
 def _declared() -> dict[str, str]:

@@ -3,7 +3,8 @@
     placing-bt run TREE [--tree ID] [--set PORT=VALUE | NODE.PORT=VALUE ...] [--seed S]
                         [--record FILE.rrd] [--json FILE] [--max-sim-time S] [--robot NAME]
     placing-bt nodes [--groot FILE [TREE ...]] [--robot NAME]
-    placing-bt bench world|episode|trees|campaign [--against REV]
+    placing-bt bench world|episode|trees|campaign|ros2 [--against REV]
+    placing-bt serve-ros2 [--robot-config FILE] [--fault KIND] [--report FILE]
     placing-bt collect --objects cylinder,cuboid --samples-per-object 800 --seed S --out DIR
     placing-bt calibrate [--sensor realistic|ideal] [--grasps N]
     placing-bt train --data DIR --modality tactile|tactile-ft|ft --epochs 40 --out FILE.pt
@@ -67,6 +68,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         ports, nodes = parse_sets(args.set)
         inputs.check_outputs({"--record": args.record, "--json": args.json},
                              inputs=[args.tree, args.faults])
+        _configure_backend(args.robot, args.robot_config)
         spec = TrialSpec(tree=args.tree, ports=ports, nodes=nodes, seed=args.seed,
                          record=Path(args.record) if args.record else None,
                          max_sim_time=args.max_sim_time, tree_path=tuple(args.tree_path),
@@ -91,6 +93,19 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.json:
             result.write(args.json)
     return EXIT_SUCCESS if result.success else EXIT_FAILURE
+
+
+def _configure_backend(robot: str, path: Path | None) -> None:
+    """``--robot-config FILE``: the backend's own configuration (e.g. the ros2 topic names)."""
+    if path is None:
+        return
+    from placing_bt.commands.trial import backend
+
+    configure = getattr(backend(robot), "configure", None)
+    if configure is None:
+        raise BadInput(f"--robot-config {path}: the backend '{robot}' takes no configuration "
+                       "file")
+    configure(path)
 
 
 def _summary(result: object) -> str:
@@ -138,6 +153,10 @@ def cmd_nodes(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from placing_bt.commands import bench
 
+    if args.what == "ros2":
+        from placing_ros2 import bench as ros2_bench
+
+        return ros2_bench.main()
     if args.seconds <= 0 or args.pairs < 1:
         print(f"placing-bt bench: --seconds must be > 0 and --pairs >= 1, got {args.seconds} "
               f"and {args.pairs}", file=sys.stderr)
@@ -169,6 +188,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--faults", metavar="PLAN", type=Path,
                      help="inject the faults of a fault plan (docs/FAULTS.md)")
     backends.add_robot_option(run)
+    run.add_argument("--robot-config", type=Path, metavar="FILE", default=None,
+                     help="the backend's configuration file (ros2: docs/ROS2.md)")
     run.set_defaults(func=cmd_run)
     nodes = sub.add_parser("nodes", help="list the node palette with ports and types")
     nodes.add_argument("--groot", metavar="FILE", help="write a Groot2 <TreeNodesModel> file")
@@ -177,7 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
     backends.add_robot_option(nodes)
     nodes.set_defaults(func=cmd_nodes)
     bench = sub.add_parser("bench", help="benchmarks, as ratios against a same-run baseline")
-    bench.add_argument("what", choices=("world", "episode", "trees", "campaign"))
+    bench.add_argument("what", choices=("world", "episode", "trees", "campaign", "ros2"))
     bench.add_argument("--seconds", type=float, default=10.0,
                        help="world: simulated seconds of each measurement")
     bench.add_argument("--pairs", type=int, default=3,
@@ -188,6 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     # Feature commands register themselves here, one line each: module.add_subcommand(sub)
     inject.add_subcommand(sub)
     _add_simulator_commands(sub)
+    _add_ros2_commands(sub)
     evaluation.add_subcommand(sub)
     compare.add_subcommand(sub)
     train.add_subcommand(sub)
@@ -204,6 +226,16 @@ def _add_simulator_commands(sub: argparse._SubParsersAction) -> None:
         return
     collect.add_subcommand(sub)
     calibrate.add_subcommand(sub)
+
+
+def _add_ros2_commands(sub: argparse._SubParsersAction) -> None:
+    """``serve-ros2``: there when the ros2 backend's package is (it imports rclpy only when
+    it runs)."""
+    try:
+        from placing_ros2 import server
+    except ImportError:
+        return
+    server.add_subcommand(sub)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
