@@ -44,6 +44,7 @@ from placing_ros2 import messages
 from placing_ros2.config import Ros2Config
 from placing_ros2.ros import SpinningNode, qos_profile
 
+REPEAT_REQUEST = 0.25  # s wall: an unanswered step request is sent again (a lost sample)
 SENSOR_GRACE = 0.5  # s wall: how long advance() waits for the samples of a step it was answered
 HOLD_TOLERANCE = {"torso": 0.001, "arm": 0.01, "gripper": 0.001}  # m, rad, m: "not moving"
 STALL_ERROR = {"torso": 0.002, "arm": 0.02}  # commanded this far away ...
@@ -307,10 +308,11 @@ class Ros2Robot:
             return
         target = self.time() + duration - 1e-9
         if self.config.lockstep:
-            self._request_step(duration)
+            request = self._request_step(duration)
             answered = self._wait(lambda: self.sim_state.get("seq", -1) >= self._seq
                                   and self.time() >= target,
-                                  timeout=float(self.config.node("response_timeout")))
+                                  timeout=float(self.config.node("response_timeout")),
+                                  repeat=request)
             if not answered:
                 self._lose(f"no answer on {self.config.sim('state')} / "
                            f"{self.config.topic('clock')} within "
@@ -325,23 +327,30 @@ class Ros2Robot:
             return
         self._watch()
 
-    def _request_step(self, duration: float) -> None:
+    def _request_step(self, duration: float) -> Any:
         from std_msgs.msg import String
 
         self._seq += 1
         handovers, self._handovers = self._handovers, []
-        request = {"seq": self._seq, "duration": duration, "sent": dict(self._sent),
-                   "handovers": handovers}
-        self._step_publisher.publish(String(data=json.dumps(request)))
+        request = String(data=json.dumps({"seq": self._seq, "duration": duration,
+                                          "sent": dict(self._sent), "handovers": handovers}))
+        self._step_publisher.publish(request)
+        return request
 
-    def _wait(self, ready: Any, *, timeout: float) -> bool:
+    def _wait(self, ready: Any, *, timeout: float, repeat: Any = None) -> bool:
+        """Wait until ``ready()``; ``repeat`` (a step request) is sent again every
+        ``REPEAT_REQUEST`` s meanwhile: the server answers a repeated one without stepping."""
         deadline = wall.monotonic() + timeout
+        resend = wall.monotonic() + REPEAT_REQUEST
         with self._changed:
             while not ready():
-                left = deadline - wall.monotonic()
-                if left <= 0:
+                now = wall.monotonic()
+                if now >= deadline:
                     return False
-                self._changed.wait(timeout=min(left, 0.05))
+                if repeat is not None and now >= resend:
+                    self._step_publisher.publish(repeat)
+                    resend = now + REPEAT_REQUEST
+                self._changed.wait(timeout=min(deadline - now, 0.05))
         return True
 
     def _lose(self, why: str) -> None:
@@ -434,14 +443,19 @@ class Ros2Robot:
 
     # ------------------------------------------------------------------ commands
     def _guard(self, part: str, target: np.ndarray) -> None:
-        """Under a fault, a command that would move ``part`` holds it instead and raises."""
-        if self._fault is None:
-            return
+        """Under a fault: hold ``part`` at its measured position instead of ``target``, and
+        raise when ``target`` would have moved it (a halt does not raise)."""
         measured = self._measured(part)
-        moving = (target[0] > measured[0] + HOLD_TOLERANCE[part] if part == "gripper"
-                  else np.max(np.abs(target - measured)) > HOLD_TOLERANCE[part])
-        if moving:
+        if part == "gripper":
+            # The grip is the last command's squeeze: an opening is not sent at all (holding
+            # the measured opening would let go of the squeeze); a closing is.
+            moving = target[0] > measured[0] + HOLD_TOLERANCE[part]
+            if not moving:
+                self._publish(part, target)
+        else:
+            moving = np.max(np.abs(target - measured)) > HOLD_TOLERANCE[part]
             self._publish(part, measured)
+        if moving:
             raise RobotFault(f"{self._fault}: the {part} holds where it is")
 
     def _publish(self, part: str, target: np.ndarray, *, force: float | None = None) -> None:
@@ -459,18 +473,24 @@ class Ros2Robot:
     def command_arm(self, positions: np.ndarray) -> None:
         target = np.clip(np.asarray(positions, dtype=float), self.arm_limits.lower,
                          self.arm_limits.upper)
-        self._guard("arm", target)
-        self._publish("arm", target)
+        if self._fault is None:
+            self._publish("arm", target)
+        else:
+            self._guard("arm", target)
 
     def command_torso(self, position: float) -> None:
         target = np.array([float(np.clip(position, *self.torso_limits))])
-        self._guard("torso", target)
-        self._publish("torso", target)
+        if self._fault is None:
+            self._publish("torso", target)
+        else:
+            self._guard("torso", target)
 
     def command_gripper(self, opening: float, force: float | None = None) -> None:
         target = np.array([float(opening)])
-        self._guard("gripper", target)
-        self._publish("gripper", target, force=force)
+        if self._fault is None:
+            self._publish("gripper", target, force=force)
+        else:
+            self._guard("gripper", target)
 
     def hold(self) -> None:
         """Hold the torso and the arm where they are measured (the gripper keeps its grip)."""

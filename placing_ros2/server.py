@@ -46,7 +46,8 @@ FINGER_JOINTS = ("gripper_left_finger_joint", "gripper_right_finger_joint")  # t
 FAULTS = ("none", "tactile-stops", "ft-nan", "torso-stuck", "pause")
 DESCENT_DROP = 0.005  # m below the torso's height at the handover: the descent has begun
 IDLE_REPUBLISH = 0.1  # s wall without a request: publish the latest samples again
-COMMAND_WAIT = 2.0  # s wall a step waits for the trajectory messages it was told of
+COMMAND_WAIT = 8.0  # s wall a step waits for the trajectory messages it was told of (a lost
+# sample is sent again after the DDS heartbeat period, 3 s in Fast DDS)
 
 
 @dataclass
@@ -71,6 +72,7 @@ class SimServer:
             config.joints(part) if part != "torso" else [config.joints("torso")]))
             for part in ("arm", "torso", "gripper")}
         self._handovers = 0
+        self._served = 0  # the last step request served (a repeated one is answered again)
         self._handover_torso: float | None = None
         self.fault_active = False
         self.descending = False
@@ -138,6 +140,10 @@ class SimServer:
                 continue
             if self.fault == "pause" and self.fault_active:
                 continue  # answers no more: the client must notice by itself
+            if int(request.get("seq", 0)) <= self._served:
+                self._publish_all()  # a repeated request: its answer again
+                continue
+            self._served = int(request.get("seq", 0))
             self.step(request)
 
     def step(self, request: dict[str, Any]) -> None:
@@ -169,7 +175,7 @@ class SimServer:
     def _command(self, part: str, message: Any) -> None:
         if not message.points:
             return
-        if part == "torso" and self.fault == "torso-stuck" and self._handover_torso is not None:
+        if part == "torso" and self.fault == "torso-stuck" and self.fault_active:
             return  # the stuck controller takes the message and does nothing
         point = message.points[-1]
         by_name = dict(zip(message.joint_names, point.positions, strict=False))
@@ -203,13 +209,18 @@ class SimServer:
         if self._handover_torso is None and world.handover_state == "held":
             self._handover_torso = world.torso_position()
             self.note(f"handover held at {world.time():.2f} s")
+            if self.fault == "torso-stuck":  # it cannot wait for a descent it prevents
+                self._activate_fault()
         if (not self.descending and self._handover_torso is not None
                 and world.torso_position() < self._handover_torso - DESCENT_DROP):
             self.descending = True
             self.note(f"descent under way at {world.time():.2f} s")
-            if self.fault != "none":
-                self.fault_active = True
-                self.note(f"fault {self.fault} from {world.time():.2f} s")
+            if self.fault not in ("none", "torso-stuck"):
+                self._activate_fault()
+
+    def _activate_fault(self) -> None:
+        self.fault_active = True
+        self.note(f"fault {self.fault} from {self.world.time():.2f} s")
 
     # ------------------------------------------------------------------ publishing
     def _publish_all(self, *, seq: int | None = None) -> None:

@@ -1,0 +1,306 @@
+"""The ros2 backend end to end: ``placing-bt serve-ros2`` in its own process, ``placing-bt run
+--robot ros2`` in another, real rclpy and Fast DDS between them (docs/ROS2.md).
+
+Every server gets its own ROS_DOMAIN_ID (held by a lock file while it runs) and localhost
+discovery, and is ended by its process id. Waits are for states (a line the server prints, a
+process that exits), each bounded so that a hang fails loudly.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import importlib.util
+import json
+import os
+import queue
+import signal
+import subprocess
+import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from placing_bt.diagnostics import BadInput
+
+if importlib.util.find_spec("rclpy") is None:
+    pytest.skip("rclpy is missing: install the ros2 extra with pip install '.[ros2]'",
+                allow_module_level=True)
+
+REPO = Path(__file__).resolve().parents[1]
+TREE = REPO / "trees" / "place_cylinder.xml"
+ARGS = ["--set", "method=placenet-tactile", "--quiet"]
+RUN_TIMEOUT = 600  # s wall: a client that has not ended by then hangs
+# ROS 2 against in-process, same trial: measured 1.4e-7 rad (estimate) and 1.1e-5 rad (final
+# tilt) apart; the tolerances leave room for the forward kinematics' rounding to shift a tick.
+ESTIMATE_TOLERANCE = 1e-4  # rad
+TILT_TOLERANCE = 5e-3  # rad
+STOPPED = 1e-3  # m the torso may travel in the half second after a fault
+
+
+@contextmanager
+def held_domain() -> Iterator[int]:
+    """A ROS_DOMAIN_ID no other test process holds (a lock file per id, freed on exit)."""
+    for candidate in range(20, 100):
+        handle = open(f"/tmp/placing_bt_ros_domain_{candidate}.lock", "w")  # noqa: SIM115
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.close()
+            continue
+        try:
+            yield candidate
+        finally:
+            handle.close()
+        return
+    pytest.fail("no free ROS_DOMAIN_ID in 20..99")
+
+
+@pytest.fixture
+def domain() -> Iterator[int]:
+    with held_domain() as candidate:
+        yield candidate
+
+
+def ros_env(domain: int) -> dict[str, str]:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               OMP_NUM_THREADS="1", PYTHONPATH=str(REPO))
+    env.pop("ROS_STATIC_PEERS", None)
+    return env
+
+
+def cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "placing_bt.commands.cli", *args]
+
+
+class Server:
+    """``placing-bt serve-ros2`` in its own process; its printed lines are collected."""
+
+    def __init__(self, *, domain: int, tmp: Path, fault: str = "none") -> None:
+        self.report = tmp / f"server-{fault}.json"
+        self.process = subprocess.Popen(
+            cli("serve-ros2", "--fault", fault, "--report", str(self.report)),
+            env=ros_env(domain), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.lines: queue.Queue[str] = queue.Queue()
+        self.output: list[str] = []
+        threading.Thread(target=self._read, daemon=True).start()
+        self.wait_for("serving on")
+
+    def _read(self) -> None:
+        assert self.process.stdout is not None
+        for line in self.process.stdout:
+            self.lines.put(line)
+
+    def wait_for(self, text: str, *, timeout: float = 120.0) -> str:
+        """The first printed line containing ``text``; fails if the server ends first."""
+        while True:
+            try:
+                line = self.lines.get(timeout=timeout)
+            except queue.Empty:
+                pytest.fail(f"serve-ros2 printed no {text!r} within {timeout} s: "
+                            f"{''.join(self.output)}")
+            self.output.append(line)
+            if text in line:
+                return line
+
+    def stop(self) -> dict:
+        """SIGTERM by pid, wait for the exit; the report of what the robot did then."""
+        self.process.send_signal(signal.SIGTERM)
+        assert self.process.wait(timeout=120) == 0, "".join(self.output)
+        return json.loads(self.report.read_text())
+
+    def kill(self) -> None:
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.wait(timeout=60)
+
+
+@pytest.fixture
+def serve(domain: int, tmp_path: Path) -> Iterator[object]:
+    servers: list[Server] = []
+
+    def start(fault: str = "none") -> Server:
+        servers.append(Server(domain=domain, tmp=tmp_path, fault=fault))
+        return servers[-1]
+
+    yield start
+    for server in servers:
+        server.kill()
+
+
+@dataclass
+class Client:
+    returncode: int
+    stderr: str
+    result: dict
+
+
+def run_client(domain: int, tmp: Path, *extra: str, name: str = "r") -> Client:
+    json_path = tmp / f"{name}.json"
+    proc = subprocess.run(cli("run", str(TREE), "--robot", "ros2", *ARGS, "--json",
+                              str(json_path), *extra),
+                          env=ros_env(domain), capture_output=True, text=True,
+                          timeout=RUN_TIMEOUT, check=False)
+    result = json.loads(json_path.read_text()) if json_path.exists() else {}
+    return Client(returncode=proc.returncode, stderr=proc.stderr, result=result)
+
+
+# ---------------------------------------------------------------------- the trial over ROS 2
+@dataclass
+class RosTrial:
+    client: Client
+    report: dict
+    recording: Path
+
+
+@pytest.fixture(scope="module")
+def ros_trial(tmp_path_factory: pytest.TempPathFactory) -> Iterator[RosTrial]:
+    tmp = tmp_path_factory.mktemp("ros2")
+    with held_domain() as candidate:
+        server = Server(domain=candidate, tmp=tmp)
+        try:
+            recording = tmp / "r.rrd"
+            client = run_client(candidate, tmp, "--record", str(recording))
+            report = server.stop()
+        finally:
+            server.kill()
+    yield RosTrial(client=client, report=report, recording=recording)
+
+
+def test_place_cylinder_succeeds_over_ros2_and_is_recorded(ros_trial: RosTrial) -> None:
+    from rerun.chunk import RrdReader
+
+    from placing_bt.recording import verify_recording
+
+    client = ros_trial.client
+    assert client.returncode == 0, client.stderr
+    assert client.result["status"] == "SUCCESS", client.result["failure_reason"]
+    assert "Traceback" not in client.stderr
+    verify_recording(ros_trial.recording)
+    entities = {chunk.entity_path.lstrip("/") for chunk in RrdReader(ros_trial.recording).stream()}
+    robot = {"tf/torso_lift_joint", "tf/arm_7_joint", "tf/gripper_left_finger_joint"}
+    pads = {"tactile/left", "tactile/right", "tactile/merged"}
+    tree = {"tree/log", "tree/state", "result"}
+    assert robot | pads | tree <= entities, sorted((robot | pads | tree) - entities)
+    assert any(e.startswith("world/tiago/visual_geometries/") for e in entities)
+    # The server's own ground truth: placed, released, nothing held any more.
+    assert ros_trial.report["handover_state"] == "held"
+    assert ros_trial.report["object_held"] is False
+
+
+def test_same_trial_in_process_reaches_the_same_outcome(ros_trial: RosTrial) -> None:
+    from placing_bt.commands.trial import TrialSpec, run_trial
+
+    local = run_trial(TrialSpec(tree=TREE, ports={"method": "placenet-tactile"})).result
+    remote = ros_trial.client.result
+    assert remote["status"] == local.status == "SUCCESS"
+    assert abs(remote["angular_error_rad"] - local.angular_error_rad) <= ESTIMATE_TOLERANCE
+    assert abs(remote["final_tilt_rad"] - local.final_tilt_rad) <= TILT_TOLERANCE
+    contact = "/place/contact_time"
+    assert abs(remote["blackboard"][contact] - local.blackboard[contact]) <= 0.025
+
+
+# ---------------------------------------------------------------------- faults over ROS 2
+@pytest.mark.parametrize(("fault", "reason"), [
+    ("tactile-stops", "stale"),
+    ("ft-nan", "/wrist_ft published NaN/inf"),
+    ("torso-stuck", "torso_controller does not move"),
+])
+def test_fault_ends_in_a_clean_failure_torso_stopped_grip_kept(
+        fault: str, reason: str, serve: object, domain: int, tmp_path: Path) -> None:
+    server = serve(fault)
+    client = run_client(domain, tmp_path)
+    report = server.stop()
+    assert client.returncode == 1, client.stderr
+    assert client.result["status"] == "FAILURE"
+    assert reason in client.result["failure_reason"], client.result["failure_reason"]
+    assert "Traceback" not in client.stderr
+    assert "open_gripper" not in json.dumps(client.result["phase_durations"])
+    assert "release" not in client.result["phase_durations"]  # never a placement
+    assert report["fault_active"] is True
+    assert report["torso_travel_m"] < STOPPED, report
+    assert report["object_held"] is True, report
+
+
+def test_server_killed_mid_descent_ends_in_a_clean_failure(serve: object, domain: int,
+                                                           tmp_path: Path) -> None:
+    server = serve("pause")
+    outcome: dict[str, Client] = {}
+    thread = threading.Thread(target=lambda: outcome.update(c=run_client(domain, tmp_path)))
+    thread.start()
+    server.wait_for("fault pause from")  # mid-descent, and it answers no more
+    os.kill(server.process.pid, signal.SIGKILL)
+    server.process.wait(timeout=60)
+    thread.join(timeout=RUN_TIMEOUT)
+    assert not thread.is_alive(), "the client hangs after the server was killed"
+    client = outcome["c"]
+    assert client.returncode == 1, client.stderr
+    assert client.result["status"] == "FAILURE"
+    assert "lost the robot" in client.result["failure_reason"]
+    assert "descend_until_contact" in client.result["failure_reason"]
+    assert "Traceback" not in client.stderr
+
+
+# ---------------------------------------------------------------------- start-up and config
+def test_no_robot_exits_2_naming_the_topic(domain: int, tmp_path: Path) -> None:
+    config = tmp_path / "quick.toml"
+    config.write_text("[node]\nstartup_timeout = 1.0\n")
+    proc = subprocess.run(cli("run", str(TREE), "--robot", "ros2", "--robot-config",
+                              str(config), *ARGS), env=ros_env(domain), capture_output=True,
+                          text=True, timeout=RUN_TIMEOUT, check=False)
+    assert proc.returncode == 2, proc.stderr
+    assert "no message on /clock, /joint_states, /wrist_ft, /tactile/left" in proc.stderr
+
+
+def test_bad_robot_config_exits_2_before_connecting(domain: int, tmp_path: Path) -> None:
+    config = tmp_path / "bad.toml"
+    config.write_text('[topics]\nwrench = "/ft"\ntactile = "/pads"\n')
+    proc = subprocess.run(cli("run", str(TREE), "--robot", "ros2", "--robot-config",
+                              str(config), *ARGS), env=ros_env(domain), capture_output=True,
+                          text=True, timeout=RUN_TIMEOUT, check=False)
+    assert proc.returncode == 2
+    assert "unknown key topics.tactile" in proc.stderr and "tactile_left" in proc.stderr
+    sim = subprocess.run(cli("run", str(TREE), "--robot-config", str(config), *ARGS),
+                         env=ros_env(domain), capture_output=True, text=True,
+                         timeout=RUN_TIMEOUT, check=False)
+    assert sim.returncode == 2 and "backend 'sim' takes no configuration file" in sim.stderr
+
+
+def test_config_overrides_keep_the_defaults_and_check_types(tmp_path: Path) -> None:
+    from placing_ros2.config import load_config
+
+    path = tmp_path / "c.toml"
+    path.write_text('[controllers]\ntorso = "my_torso"\n[qos]\ntactile = { depth = 1 }\n')
+    config = load_config(path)
+    assert config.controller_topic("torso") == "/my_torso/joint_trajectory"
+    assert config.controller_topic("arm") == "/arm_controller/joint_trajectory"
+    assert config.qos("tactile").depth == 1
+    assert config.qos("tactile").reliability == "best_effort"
+    path.write_text('[qos]\nwrench = { reliability = "sometimes" }\n')
+    with pytest.raises(BadInput, match="qos.wrench.reliability must be one of reliable"):
+        load_config(path)
+    path.write_text('[node]\nstale_after = "soon"\n')
+    with pytest.raises(BadInput, match="node.stale_after must be a float"):
+        load_config(path)
+
+
+def test_pad_image_round_trip_is_exact() -> None:
+    import numpy as np
+
+    from placing_ros2 import messages
+    from placing_ros2.ros import import_rclpy
+
+    import_rclpy()
+    raw = np.random.default_rng(0).integers(0, 4096, size=(16, 16)).astype(np.uint16)
+    image = messages.pad_image(raw=raw, stamp=1.25, frame_id="gripper_left_pad_link")
+    assert (image.encoding, image.height, image.width, image.step) == ("mono16", 16, 16, 32)
+    assert np.array_equal(messages.pad_raw(image), raw)
+    assert messages.stamp_seconds(image.header.stamp) == 1.25
+    pressure = messages.pressure_from_raw(raw)
+    assert np.array_equal(pressure, 1.0 - raw.astype(np.float32) / np.float32(4095))
+    image.encoding = "rgb8"
+    with pytest.raises(messages.BadMessage, match="expected 16x16 'mono16'"):
+        messages.pad_raw(image)
