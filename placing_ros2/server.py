@@ -76,6 +76,9 @@ class SimServer:
         self._handover_torso: float | None = None
         self.fault_active = False
         self.descending = False
+        self.stop: dict[str, float] | None = None  # the descent's stop (see _note_stop)
+        self._published_torso: float | None = None
+        self._published_at = 0.0
         self.events: list[str] = []
         self._last: dict[str, Any] = {}
         self._ros = SpinningNode(name="placing_sim", use_sim_time=False)
@@ -123,7 +126,7 @@ class SimServer:
 
     def _on_trajectory(self, part: str, message: Any) -> None:
         with self._lock:
-            self._controllers[part].received.append(message)
+            self._controllers[part].received.append((message, wall.monotonic()))
             self._lock.notify_all()
 
     # ------------------------------------------------------------------ serving
@@ -168,9 +171,20 @@ class SimServer:
                 self.note(f"trajectory messages missing after {COMMAND_WAIT:g} s: {late}")
             for part, controller in self._controllers.items():
                 upto = min(int(sent.get(part, 0)), len(controller.received))
-                for message in controller.received[controller.applied:upto]:
+                for message, arrived in controller.received[controller.applied:upto]:
+                    self._note_stop(part, message, arrived)
                     self._command(part, message)
                 controller.applied = max(controller.applied, upto)
+
+    def _note_stop(self, part: str, message: Any, arrived: float) -> None:
+        """The first torso hold of the descent (a set-point equal to the torso position last
+        published): how long after those samples left it arrived, for ``bench ros2``."""
+        if (part != "torso" or not self.descending or self.stop is not None
+                or not message.points or self._published_torso is None):
+            return
+        if message.points[-1].positions[0] == self._published_torso:
+            self.stop = {"sim_time_s": round(self.world.time(), 3),
+                         "latency_ms": (arrived - self._published_at) * 1000.0}
 
     def _command(self, part: str, message: Any) -> None:
         if not message.points:
@@ -226,6 +240,8 @@ class SimServer:
     def _publish_all(self, *, seq: int | None = None) -> None:
         if seq is not None or not self._last:
             self._last = self._messages(seq=seq if seq is not None else 0)
+            self._published_torso = self.world.torso_position()
+            self._published_at = wall.monotonic()
         silent = {"tactile_left", "tactile_right"} if (
             self.fault == "tactile-stops" and self.fault_active) else set()
         for role in ("joint_states", "wrench", "tactile_left", "tactile_right", "mocap",
@@ -287,7 +303,9 @@ class SimServer:
     # ------------------------------------------------------------------ shutting down
     def settle_report(self, *, settle: float) -> dict[str, Any]:
         """Simulate ``settle`` s under the last commands; what the robot did meanwhile."""
-        self._apply_commands({part: len(c.received) for part, c in self._controllers.items()})
+        with self._lock:
+            sent = {part: len(c.received) for part, c in self._controllers.items()}
+        self._apply_commands(sent)
         torso, opening = self.world.torso_position(), self.world.finger_opening()
         self.world.advance(settle)
         return {"time": self.world.time(), "fault": self.fault,
@@ -295,7 +313,8 @@ class SimServer:
                 "torso_travel_m": abs(self.world.torso_position() - torso),
                 "finger_travel_m": abs(self.world.finger_opening() - opening),
                 "object_held": self.world.object_gripper_contact(),
-                "handover_state": self.world.handover_state, "events": self.events}
+                "handover_state": self.world.handover_state, "stop": self.stop,
+                "events": self.events}
 
     def note(self, event: str) -> None:
         self.events.append(event)
