@@ -45,7 +45,7 @@ from placing_ros2.config import Ros2Config
 from placing_ros2.ros import SpinningNode, qos_profile
 
 REPEAT_REQUEST = 0.25  # s wall: an unanswered step request is sent again (a lost sample)
-SENSOR_GRACE = 0.5  # s wall: how long advance() waits for the samples of a step it was answered
+SENSOR_GRACE = 1.0  # s wall: how long advance() waits for the samples of a step it was answered
 HOLD_TOLERANCE = {"torso": 0.001, "arm": 0.01, "gripper": 0.001}  # m, rad, m: "not moving"
 STALL_ERROR = {"torso": 0.002, "arm": 0.02}  # commanded this far away ...
 STALL_MOTION = {"torso": 0.0005, "arm": 0.005}  # ... and moved less than this: stalled
@@ -319,6 +319,8 @@ class Ros2Robot:
                            f"{self.config.node('response_timeout'):g} s")
                 return
             roles = [r for r in self.config.required_topics() if r != "clock"]
+            if self.config.topic("mocap") and self.sim_state.get("object"):
+                roles.append("mocap")  # the server publishes it while an object is held
             self._wait(lambda: all(r in self._latest and self._latest[r].stamp >= target
                                    for r in roles), timeout=SENSOR_GRACE)
         elif not self._wait(lambda: self.time() >= target,

@@ -304,3 +304,25 @@ def test_pad_image_round_trip_is_exact() -> None:
     image.encoding = "rgb8"
     with pytest.raises(messages.BadMessage, match="expected 16x16 'mono16'"):
         messages.pad_raw(image)
+
+
+def test_nodes_over_ros2_include_the_sim_only_ones() -> None:
+    proc = subprocess.run(cli("nodes", "--robot", "ros2"), env=ros_env(0), capture_output=True,
+                          text=True, timeout=RUN_TIMEOUT, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert "SimHandover" in proc.stdout and "CheckPlacement" in proc.stdout
+
+
+def test_bench_ros2_measures_both_in_one_run(domain: int) -> None:
+    proc = subprocess.run(cli("bench", "ros2"), env=ros_env(domain), capture_output=True,
+                          text=True, timeout=RUN_TIMEOUT, check=False)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    rows = {line.split()[0]: line.split() for line in proc.stdout.splitlines()
+            if line.startswith(("in-process ", "ros2 "))}
+    assert set(rows) == {"in-process", "ros2"}, proc.stdout
+    for name, (_, status, ticks, seconds, rate, stop_ms) in rows.items():
+        assert status == "SUCCESS", name
+        assert int(ticks) > 500 and float(seconds) > 0
+        assert abs(float(rate) - int(ticks) / float(seconds)) < 0.5  # ticks per wall second
+        assert float(stop_ms) > 0, f"{name}: no torso stop measured"
+    assert "added stop latency over ROS 2:" in proc.stdout
