@@ -44,6 +44,7 @@ from placing_ros2 import messages
 from placing_ros2.config import Ros2Config
 from placing_ros2.ros import SpinningNode, qos_profile
 
+FINGER_JOINTS = ("gripper_left_finger_joint", "gripper_right_finger_joint")  # the model's names
 REPEAT_REQUEST = 0.25  # s wall: an unanswered step request is sent again (a lost sample)
 SENSOR_GRACE = 1.0  # s wall: how long advance() waits for the samples of a step it was answered
 HOLD_TOLERANCE = {"torso": 0.001, "arm": 0.01, "gripper": 0.001}  # m, rad, m: "not moving"
@@ -161,6 +162,8 @@ class Ros2Robot:
         except BadInput:
             self._ros.shutdown()
             raise
+        # A server that served an earlier client goes on counting from its last step.
+        self._seq = int(self.sim_state.get("seq", 0)) if config.lockstep else 0
 
     # ------------------------------------------------------------------ wiring
     @staticmethod
@@ -429,8 +432,7 @@ class Ros2Robot:
         named = {TORSO_JOINT: positions.get(self.torso_joint, np.nan)}
         named.update({model: positions.get(name, np.nan)
                       for model, name in zip(ARM_JOINTS, self.arm_joints, strict=True)})
-        for model, name in zip(("gripper_left_finger_joint", "gripper_right_finger_joint"),
-                               self.gripper_joints, strict=True):
+        for model, name in zip(FINGER_JOINTS, self.gripper_joints, strict=True):
             named[model] = positions.get(name, np.nan)
         return named
 

@@ -40,9 +40,9 @@ from placing_bt.diagnostics import BadInput
 from placing_bt.robot import ARM_JOINTS, TORSO_JOINT
 from placing_ros2 import messages
 from placing_ros2.config import Ros2Config, load_config
+from placing_ros2.robot import FINGER_JOINTS
 from placing_ros2.ros import SpinningNode, qos_profile
 
-FINGER_JOINTS = ("gripper_left_finger_joint", "gripper_right_finger_joint")  # the model's names
 FAULTS = ("none", "tactile-stops", "ft-nan", "torso-stuck", "pause")
 DESCENT_DROP = 0.005  # m below the torso's height at the handover: the descent has begun
 IDLE_REPUBLISH = 0.1  # s wall without a request: publish the latest samples again

@@ -326,3 +326,13 @@ def test_bench_ros2_measures_both_in_one_run(domain: int) -> None:
         assert abs(float(rate) - int(ticks) / float(seconds)) < 0.5  # ticks per wall second
         assert float(stop_ms) > 0, f"{name}: no torso stop measured"
     assert "added stop latency over ROS 2:" in proc.stdout
+
+
+def test_a_server_serves_one_client_after_another(serve: object, domain: int,
+                                                  tmp_path: Path) -> None:
+    serve()
+    for name in ("first", "second"):
+        client = run_client(domain, tmp_path, "--max-sim-time", "0.5", name=name)
+        assert client.returncode == 1, client.stderr
+        assert "sim-time limit" in client.result["failure_reason"], client.result
+        assert client.result["sim_time_s"] == pytest.approx(0.5, abs=0.011), name
