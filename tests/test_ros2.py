@@ -330,9 +330,17 @@ def test_bench_ros2_measures_both_in_one_run(domain: int) -> None:
 
 def test_a_server_serves_one_client_after_another(serve: object, domain: int,
                                                   tmp_path: Path) -> None:
+    """Two clients in turn, the second without motion capture: its estimate has no error."""
     serve()
-    for name in ("first", "second"):
-        client = run_client(domain, tmp_path, "--max-sim-time", "0.5", name=name)
+    no_mocap = tmp_path / "no_mocap.toml"
+    no_mocap.write_text('[topics]\nmocap = ""\n')
+    errors = {}
+    for name, extra in (("first", ()), ("second", ("--robot-config", str(no_mocap)))):
+        client = run_client(domain, tmp_path, "--max-sim-time", "1.0", *extra, name=name)
         assert client.returncode == 1, client.stderr
         assert "sim-time limit" in client.result["failure_reason"], client.result
-        assert client.result["sim_time_s"] == pytest.approx(0.5, abs=0.011), name
+        assert client.result["sim_time_s"] == pytest.approx(1.0, abs=0.011), name
+        assert client.result["blackboard"]["/place/estimate_valid"] is True, name
+        errors[name] = client.result["angular_error_rad"]
+    assert errors["first"] is not None and 0 <= errors["first"] < 0.1
+    assert errors["second"] is None
