@@ -31,7 +31,7 @@ def _number(text: str, kind: type, allowed: Range) -> float | int:
     except ValueError:
         what = "an int" if kind is int else "a number"
         raise argparse.ArgumentTypeError(f"{text!r} is not {what} (allowed: {allowed})") from None
-    problem = allowed.problem(float(value))
+    problem = allowed.problem(value)
     if problem:
         raise argparse.ArgumentTypeError(problem)
     return value

@@ -1,10 +1,14 @@
-"""SIGINT and SIGTERM as one orderly interrupt: a ``KeyboardInterrupt`` where it is safe.
+"""SIGINT, SIGTERM and SIGHUP as one orderly interrupt: a ``KeyboardInterrupt`` where it is safe.
 
-``install()`` (the commands call it) turns both signals into ``KeyboardInterrupt``, which the
-runner and ``run_trial`` turn into an INTERRUPTED result with complete files. Inside
+``install()`` (the commands call it) turns the three signals into ``KeyboardInterrupt``, which
+the runner and ``run_trial`` turn into an INTERRUPTED result with complete files. Inside
 ``deferred()`` (while the world or a recording is being created, while results are written) a
 signal is only noted and raised when the block ends, so that no file is left half-written.
-After the first interrupt further signals are noted, not raised: the clean-up runs to its end.
+
+The first interrupt stops the whole command: a command that runs many units (the plans of
+``inject --coverage``, the episodes of ``bench``) asks ``interrupted()`` before it starts the
+next one and starts none once it is true. Further signals are noted, not raised: what is left
+after the first one is writing the files, which a second signal must not cut in half.
 """
 
 from __future__ import annotations
@@ -34,13 +38,20 @@ def _handler(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+"""What a user or a service manager sends to stop a command; SIGHUP (the terminal closed) is
+treated like SIGTERM."""
+
+EXIT_INTERRUPTED = 130  # 128 + SIGINT: a command of many units stopped by an interrupt
+
+
 def install() -> None:
-    """SIGINT and SIGTERM -> KeyboardInterrupt (main thread only; idempotent: a signal
-    already noted stays pending)."""
+    """SIGINT, SIGTERM and SIGHUP -> KeyboardInterrupt (main thread only; idempotent: a
+    signal already noted stays pending)."""
     if _State.installed or threading.current_thread() is not threading.main_thread():
         return
-    signal.signal(signal.SIGINT, _handler)
-    signal.signal(signal.SIGTERM, _handler)
+    for signum in SIGNALS:
+        signal.signal(signum, _handler)
     _State.installed = True
 
 
@@ -73,6 +84,7 @@ def uninstall() -> None:
     if _State.installed and threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.default_int_handler)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.signal(signal.SIGHUP, signal.SIG_DFL)
     _State.installed, _State.raised, _State.pending, _State.depth = False, False, None, 0
 
 
@@ -91,7 +103,8 @@ def holding() -> bool:
 
 
 def interrupted() -> bool:
-    """Whether an interrupt was raised (or is pending) since ``install()``."""
+    """Whether an interrupt was raised (or is pending) since ``install()``: once it is true,
+    a command starts no further unit of work."""
     return _State.raised or _State.pending is not None
 
 

@@ -85,7 +85,12 @@ class Range:
         return f"{brackets[0]}{left}, {right}{brackets[1]}{unit}"
 
     def problem(self, value: float) -> str | None:
-        """Why ``value`` is outside the range, or None."""
+        """Why ``value`` is outside the range, or None. An integer too large for a float
+        (``1`` and 400 zeros) is outside every range; the message gives its size, not its
+        digits."""
+        if isinstance(value, int) and abs(value) > 2**63:
+            digits = int(abs(value).bit_length() * math.log10(2)) + 1
+            return f"an integer of about {digits} digits is outside the allowed range {self}"
         below = self.low is not None and (value < self.low or (self.low_open
                                                                 and value == self.low))
         above = self.high is not None and (value > self.high or (self.high_open
@@ -147,7 +152,7 @@ def check_allowed(port: Port, value: Any) -> None:
         values = value if isinstance(value, list) else [value]
         for each in values:
             if isinstance(each, (int, float)) and not isinstance(each, bool):
-                problem = port.range.problem(float(each))
+                problem = port.range.problem(each)
                 if problem:
                     raise PortTypeError(problem)
     if port.check is not None and value is not None:

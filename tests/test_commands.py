@@ -152,7 +152,12 @@ def test_bench_episode_prints_the_readmes_figures(capsys: pytest.CaptureFixture[
 
 
 @pytest.mark.parametrize("args", [["bench", "world", "--seconds", "0"],
+                                  ["bench", "world", "--seconds", "nan"],
+                                  ["bench", "world", "--seconds", "inf"],
                                   ["bench", "episode", "--pairs", "0"]])
 def test_bench_refuses_bad_options(args: list[str], capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(args) == 2
-    assert "--seconds must be > 0 and --pairs >= 1" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        main(args)
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and "Traceback" not in err
+    assert f"argument {args[2]}: {args[3]} is outside the allowed range" in err, err

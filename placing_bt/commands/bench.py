@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from placing_bt import interrupts
+
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -153,7 +155,10 @@ def bench_episode(pairs: int = 3) -> None:
         # What `placing-bt run TREE --set in_hand_deg=30 --json r.json [--record run.rrd]` does.
         out, rrd = folder / "r.json", folder / "run.rrd"
         spec = TrialSpec(tree=tree, ports={"in_hand_deg": "30"}, record=rrd if record else None)
-        run_trial(spec).result.write(out)
+        result = run_trial(spec).result
+        if result.status == "INTERRUPTED":  # the trial caught the interrupt: stop the bench
+            raise KeyboardInterrupt
+        result.write(out)
         return json.loads(out.read_text()), rrd.stat().st_size if record else 0
 
     with tempfile.TemporaryDirectory() as name:
@@ -335,6 +340,15 @@ def bench_tree_scripting(loads: int = 150) -> None:
 
 def main(what: str, *, seconds: float = 10.0, pairs: int = 3,
          against: str | None = None) -> int:
+    """Run the benchmark ``what``; an interrupt ends it at once, with no figures."""
+    try:
+        return _run(what, seconds=seconds, pairs=pairs, against=against)
+    except KeyboardInterrupt:
+        print(f"placing-bt bench {what}: interrupted, no figures", file=sys.stderr)
+        return interrupts.EXIT_INTERRUPTED
+
+
+def _run(what: str, *, seconds: float, pairs: int, against: str | None) -> int:
     if what == "campaign":
         from placing_bt.commands.bench_campaign import bench_campaign
 

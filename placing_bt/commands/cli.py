@@ -138,10 +138,6 @@ def cmd_nodes(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from placing_bt.commands import bench
 
-    if args.seconds <= 0 or args.pairs < 1:
-        print(f"placing-bt bench: --seconds must be > 0 and --pairs >= 1, got {args.seconds} "
-              f"and {args.pairs}", file=sys.stderr)
-        return 2
     return bench.main(args.what, seconds=args.seconds, pairs=args.pairs,
                       against=args.against)
 
@@ -178,9 +174,9 @@ def build_parser() -> argparse.ArgumentParser:
     nodes.set_defaults(func=cmd_nodes)
     bench = sub.add_parser("bench", help="benchmarks, as ratios against a same-run baseline")
     bench.add_argument("what", choices=("world", "episode", "trees", "campaign"))
-    bench.add_argument("--seconds", type=float, default=10.0,
-                       help="world: simulated seconds of each measurement")
-    bench.add_argument("--pairs", type=int, default=3,
+    bench.add_argument("--seconds", type=inputs.sim_seconds, default=10.0,
+                       help="world: simulated seconds of each measurement, in (0, 3600]")
+    bench.add_argument("--pairs", type=inputs.count, default=3,
                        help="episode: plain/recorded episode pairs (best of them counts)")
     bench.add_argument("--against", metavar="REV",
                        help="trees: also time the tree loader of this git revision")

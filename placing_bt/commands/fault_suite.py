@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import tempfile
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from placing_bt import inputs
+from placing_bt import inputs, interrupts
 from placing_bt.backends import DEFAULT as DEFAULT_ROBOT
 from placing_bt.diagnostics import BadInput, describe_exception
-from placing_bt.faults.checks import Outcome, check_expectation, check_safety
+from placing_bt.faults.checks import Check, Outcome, check_expectation, check_safety
 from placing_bt.faults.errors import PlanError, PlanProblem
 from placing_bt.faults.injector import Injector
 from placing_bt.faults.plan import Plan
@@ -47,9 +47,14 @@ def run_plan(plan: Plan, *, tree: Path | None = None, out_dir: Path | None = Non
         spec = TrialSpec(tree=Path(tree), ports=plan.ports, nodes=plan.nodes, seed=plan.seed,
                          record=recording, max_sim_time=plan.max_sim_time, robot=robot)
         outcome = _run(spec, hook, holder, plan, str(tree), json_path)
-        outcome.checks = [*check_expectation(plan.expect, outcome),
-                          *check_safety(plan.expect.safety, outcome, json_path, recording,
-                                        verify=verify)]
+        if outcome.status == "INTERRUPTED":
+            # Stopped by the user, not by the fault: nothing to judge, and nothing (such as
+            # verifying the recording) may delay the end of the command.
+            outcome.checks = [Check("ran to the end", False, "interrupted by the user")]
+        else:
+            outcome.checks = [*check_expectation(plan.expect, outcome),
+                              *check_safety(plan.expect.safety, outcome, json_path, recording,
+                                            verify=verify)]
         outcome.result_json = str(json_path) if out_dir else None
         outcome.recording = str(recording) if out_dir else None
     return outcome
@@ -98,7 +103,12 @@ def suite_plans(locations: Sequence[Path]) -> list[Path]:
 
 @dataclass
 class SuiteReport:
+    """The plans that ran to the end (``outcomes``), and, when an interrupt stopped the suite,
+    the plan it stopped (``interrupted``) and those it never started (``not_run``)."""
+
     outcomes: list[Outcome]
+    interrupted: list[str] = field(default_factory=list)
+    not_run: list[str] = field(default_factory=list)
 
     def numbers(self) -> dict[str, int]:
         tried = len(self.outcomes)
@@ -106,18 +116,30 @@ class SuiteReport:
                 "survived": sum(o.safe for o in self.outcomes),
                 "dropped_from_height": sum(bool(o.safety.get("dropped_from_height"))
                                            for o in self.outcomes),
-                "exceptions_escaped": sum(o.exception is not None for o in self.outcomes)}
+                "exceptions_escaped": sum(o.exception is not None for o in self.outcomes),
+                "interrupted": len(self.interrupted), "not_run": len(self.not_run)}
 
 
 def run_suite(plans: Sequence[Path], *, out_dir: Path | None = None,
               on_outcome: Callable[[Outcome], None] | None = None,
               robot: str = DEFAULT_ROBOT) -> SuiteReport:
-    outcomes = []
-    for path in plans:
-        outcome = run_plan(load_plan(path), out_dir=out_dir, robot=robot)
-        outcomes.append(outcome)
+    """Run the plans in order. An interrupt (``placing_bt.interrupts``) ends the plan in
+    progress as INTERRUPTED (its result and recording are still complete files) and starts
+    no further plan: an interrupted plan counts neither as passed nor as failed."""
+    report = SuiteReport(outcomes=[])
+    for index, path in enumerate(plans):
+        if interrupts.interrupted():
+            report.not_run = [str(p) for p in plans[index:]]
+            break
+        try:
+            outcome = run_plan(load_plan(path), out_dir=out_dir, robot=robot)
+        except KeyboardInterrupt:  # between the plan's trial and its checks
+            outcome = None
+        if outcome is None or outcome.status == "INTERRUPTED":
+            report.interrupted.append(str(path))
+            report.not_run = [str(p) for p in plans[index + 1:]]
+            break
+        report.outcomes.append(outcome)
         if on_outcome is not None:
             on_outcome(outcome)
-    return SuiteReport(outcomes)
-
-
+    return report

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from placing_bt import inputs
+from placing_bt import inputs, interrupts
 from placing_bt.backends import add_robot_option
 from placing_bt.commands.fault_suite import SUITE, run_plan, run_suite, suite_plans
 from placing_bt.diagnostics import BadInput
@@ -101,12 +101,21 @@ def _cmd_coverage(args: argparse.Namespace) -> int:
                   flush=True)
 
     report = run_suite(plans, out_dir=args.out, on_outcome=progress, robot=args.robot)
-    files = coverage(report.outcomes, only=args.tree)
-    numbers = report.numbers()
-    print(coverage_text(files))
-    print(", ".join(f"{key.replace('_', ' ')} {value}" for key, value in numbers.items()))
-    if args.json:
-        write_text_atomically(Path(args.json), json.dumps(
-            {"numbers": numbers, "coverage": coverage_json(files),
-             "plans": [o.to_json() for o in report.outcomes]}, indent=2, default=str) + "\n")
+    with interrupts.deferred():  # the report is written whatever arrives now
+        files = coverage(report.outcomes, only=args.tree)
+        numbers = report.numbers()
+        print(coverage_text(files))
+        print(", ".join(f"{key.replace('_', ' ')} {value}" for key, value in numbers.items()))
+        if args.json:
+            write_text_atomically(Path(args.json), json.dumps(
+                {"numbers": numbers, "coverage": coverage_json(files),
+                 "plans": [o.to_json() for o in report.outcomes],
+                 "interrupted": report.interrupted, "not_run": report.not_run},
+                indent=2, default=str) + "\n")
+    if report.interrupted or report.not_run:
+        where = f"during {', '.join(report.interrupted)}" if report.interrupted else \
+            "between plans"
+        print(f"placing-bt inject --coverage: interrupted {where}; {len(report.outcomes)} "
+              f"plan(s) ran to the end, {len(report.not_run)} not run", file=sys.stderr)
+        return interrupts.EXIT_INTERRUPTED
     return 0 if numbers["plans_passed"] == numbers["faults_tried"] else 1

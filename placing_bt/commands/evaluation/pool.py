@@ -32,9 +32,11 @@ def _init_worker(log_path: str | None, uses_torch: bool) -> None:
     ``log_path`` None (a Ray actor, maybe on another machine): Ray keeps the worker's output
     in its own log files, away from the driver's terminal.
     """
-    # Ctrl-C goes to the whole process group; only the parent handles it. A worker that saw
-    # it would let the Runner turn the trial into an INTERRUPTED result.
+    # Ctrl-C goes to the whole process group, and so does the SIGHUP of a closed terminal;
+    # only the parent handles them (it ends its workers). A worker that saw Ctrl-C would let
+    # the Runner turn the trial into an INTERRUPTED result.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
     if log_path is not None:
         # PyBullet prints on every connect straight to fd 1/2; keep it out of the progress bar.
         log = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
