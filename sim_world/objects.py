@@ -114,6 +114,9 @@ def read_object_file(path: Path | str) -> list[ObjectSpec]:
         raise ObjectFileError(f"{path}: no such object file") from None
     except tomllib.TOMLDecodeError as error:
         raise ObjectFileError(f"{path}: not valid TOML: {error}") from None
+    except RecursionError:  # arrays in arrays thousands deep: no object needs more than one
+        raise ObjectFileError(f"{path}: values are nested too deeply to read (arrays or "
+                              "tables inside each other hundreds of levels deep)") from None
     except (OSError, ValueError) as error:  # not a regular file, too large, not UTF-8
         raise ObjectFileError(f"{path}: {error}") from None
     entries = data.get("object")
@@ -193,12 +196,7 @@ def _parse_entry(path: Path, index: int, data: object) -> ObjectSpec:
     else:
         size = entry.vector("size", positive=True)
     if shape == "mesh":
-        mesh = (path.parent / entry.text("mesh")).resolve()
-        if not mesh.is_relative_to(path.parent.resolve()):  # a name from data: stays in place
-            raise entry.error("mesh", f"{mesh} is outside the object file's folder "
-                                      f"{path.parent.resolve()}")
-        if not mesh.is_file():
-            raise entry.error("mesh", f"no such file {mesh}")
+        mesh = _mesh_path(path, entry)
         scale = entry.number("scale", default=1.0)
     if size[1] > MAX_GRASP_WIDTH:
         raise entry.error("size" if shape != "cylinder" else "radius",
@@ -217,6 +215,75 @@ def _parse_entry(path: Path, index: int, data: object) -> ObjectSpec:
         mesh=mesh, mesh_scale=scale, source=str(data.get("source", "")),
         origin=f"{path}#{index}",
     )
+
+
+MESH_NAME_MAX = 4096  # characters: the longest path the kernel takes (PATH_MAX)
+MESH_FILE_MAX_BYTES = 64 * 1024 * 1024
+
+
+def _mesh_path(path: Path, entry: _Entry) -> Path:
+    """The entry's mesh: a Wavefront .obj file in the object file's folder, with vertices
+    and faces (PyBullet fails on an empty or garbled one only when the world is built)."""
+    name = entry.text("mesh")
+    if len(name) > MESH_NAME_MAX:
+        raise entry.error("mesh", f"a path of {len(name)} characters; at most {MESH_NAME_MAX}")
+    try:
+        mesh = (path.parent / name).resolve()
+        inside = mesh.is_relative_to(path.parent.resolve())
+        exists = inside and mesh.is_file()
+        data = read_regular_file(mesh, limit=MESH_FILE_MAX_BYTES, what="mesh") if exists \
+            else b""
+    except OSError as error:  # a name too long for the file system, unreadable
+        raise entry.error("mesh", f"cannot read it: {error.strerror or error}") from None
+    except ValueError as error:  # not a regular file, too large
+        raise entry.error("mesh", f"{mesh}: {error}") from None
+    if not inside:  # a name from data: stays in place
+        raise entry.error("mesh", f"{mesh} is outside the object file's folder "
+                                  f"{path.parent.resolve()}")
+    if not exists:
+        raise entry.error("mesh", f"no such file {mesh}")
+    problem = obj_mesh_problem(data)
+    if problem:
+        raise entry.error("mesh", f"{mesh} is not a usable Wavefront .obj mesh: {problem}")
+    return mesh
+
+
+def obj_mesh_problem(data: bytes) -> str | None:
+    """Why ``data`` is not a Wavefront .obj mesh of at least one triangle, or None."""
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        return f"byte {error.start} is not text"
+    vertices = faces = 0
+    for number, line in enumerate(text.splitlines(), start=1):
+        fields = line.split()
+        if not fields or fields[0] != "v" and fields[0] != "f":
+            continue  # comments, normals, texture coordinates, groups, materials
+        if fields[0] == "v":
+            try:
+                coordinates = [float(value) for value in fields[1:4]]
+            except ValueError:
+                return f"line {number}: a vertex needs three numbers"
+            if len(coordinates) < 3 or not all(map(math.isfinite, coordinates)):
+                return f"line {number}: a vertex needs three finite numbers"
+            vertices += 1
+        else:
+            indices = [value.split("/")[0] for value in fields[1:]]
+            if len(indices) < 3 or not all(_vertex_index(i, vertices) for i in indices):
+                return (f"line {number}: a face needs at least three indices of vertices "
+                        "defined above it")
+            faces += 1
+    if not vertices or not faces:
+        return f"{vertices} vertices and {faces} faces; a mesh needs both"
+    return None
+
+
+def _vertex_index(text: str, defined: int) -> bool:
+    try:
+        index = int(text)
+    except ValueError:
+        return False
+    return 1 <= index <= defined or -defined <= index <= -1
 
 
 def write_box_mesh(path: Path | str, size: tuple[float, float, float]) -> Path:

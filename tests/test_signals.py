@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from signal_support import MARK, start_waiting, wait_for_line
 
 BIN = Path(sys.executable).parent
 TREE = str(Path(__file__).resolve().parents[1] / "trees" / "place_cylinder.xml")
@@ -33,25 +34,14 @@ def wait_for_partial_recording(folder: Path, process: subprocess.Popen[str]) -> 
         time.sleep(0.02)
 
 
-def wait_until_ticking(folder: Path, process: subprocess.Popen[str]) -> None:
-    """The partial recording grows in two steps: the static scene, then, after the nodes'
-    set-up (IK model, estimator), the ticks. Wait for the second step."""
-    wait_for_partial_recording(folder, process)
-    partial = next(folder.glob(".run.rrd.partial-*"))
-    deadline = time.monotonic() + 60
-    sizes = [-1, -2]
-    while sizes[-1] != sizes[-2]:  # the static scene is written
-        time.sleep(0.3)
-        sizes.append(partial.stat().st_size)
-    while partial.stat().st_size == sizes[-1]:  # set-up: nothing logged
-        assert process.poll() is None and time.monotonic() < deadline
-        time.sleep(0.05)
-
-
 def assert_interrupted(folder: Path, process: subprocess.Popen[str]) -> dict:
     _, err = process.communicate(timeout=120)
+    return check_interrupted(folder, process.returncode, err)
+
+
+def check_interrupted(folder: Path, returncode: int, err: str) -> dict:
     assert "Traceback" not in err, err
-    assert process.returncode == 1, err
+    assert returncode == 1, err
     assert sorted(p.name for p in folder.iterdir()) == ["run.json", "run.rrd"]
     result = json.loads((folder / "run.json").read_text())
     assert result["status"] == "INTERRUPTED" and result["success"] is False
@@ -79,12 +69,16 @@ def test_sigint_while_the_world_is_set_up(tmp_path: Path) -> None:
 
 
 def test_sigterm_mid_run(tmp_path: Path) -> None:
-    process = start(tmp_path)
-    wait_until_ticking(tmp_path, process)
-    time.sleep(0.5)
+    """The run waits at its fifth tick for the signal (tests/signal_support.py)."""
+    log = tmp_path.parent / f"{tmp_path.name}-stderr.txt"
+    process = start_waiting(["run", TREE, "--set", "in_hand_deg=20", "--quiet",
+                             "--record", str(tmp_path / "run.rrd"),
+                             "--json", str(tmp_path / "run.json")], run=1, log=log)
+    wait_for_line(process, MARK, log=log)
     process.send_signal(signal.SIGTERM)
-    result = assert_interrupted(tmp_path, process)
-    assert result["ticks"] > 0
+    process.communicate(timeout=120)
+    result = check_interrupted(tmp_path, process.returncode, log.read_text())
+    assert result["ticks"] == 5
 
 
 def test_sigkill_leaves_no_truncated_file_under_the_users_name(tmp_path: Path) -> None:

@@ -353,6 +353,12 @@ def _check_args(args: argparse.Namespace, objects: Sequence[str]) -> None:
     catalogue = load_catalogue()
     if not objects:
         raise ValueError("--objects: give at least one object name")
+    twice = sorted({name for name in objects if objects.count(name) > 1})
+    if twice:
+        # A name given twice would collect its samples twice with the same seeds: identical
+        # samples on both sides of a train/test split.
+        raise ValueError(f"--objects names {', '.join(repr(n) for n in twice)} more than once;"
+                         " each object may be given once")
     for name in objects:
         try:
             spec = catalogue.get_object(name)

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import tempfile
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,9 +34,8 @@ def run_plan(plan: Plan, *, tree: Path | None = None, out_dir: Path | None = Non
     if tree is None:
         raise PlanError([PlanProblem(str(plan.path), 1, "the plan names no tree: give one "
                                      "on the command line or tree = ... in [plan]")])
-    with tempfile.TemporaryDirectory(prefix="placing-bt-inject-") as scratch:
-        out = Path(out_dir) if out_dir else Path(scratch)
-        out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="placing-bt-inject-") as scratch, \
+            _folder(Path(out_dir) if out_dir else Path(scratch)) as out:
         # The reader checked the name is a plain file name; inside() checks it again.
         json_path = inputs.inside(out, f"{plan.name}.json")
         recording = inputs.inside(out, f"{plan.name}.rrd")
@@ -58,6 +58,23 @@ def run_plan(plan: Plan, *, tree: Path | None = None, out_dir: Path | None = Non
         outcome.result_json = str(json_path) if out_dir else None
         outcome.recording = str(recording) if out_dir else None
     return outcome
+
+
+@contextmanager
+def _folder(out: Path) -> Iterator[Path]:
+    """``out``, created if absent; removed again if bad input left it empty, so that a refused
+    plan leaves nothing behind."""
+    created = [folder for folder in (out, *out.parents) if not folder.exists()]
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        yield out
+    except (BadInput, PlanError):
+        for folder in created:  # innermost first
+            try:
+                folder.rmdir()
+            except OSError:  # not empty (another plan's results), or gone already
+                break
+        raise
 
 
 def _run(spec: Any, hook: Callable[[Any, Any, Any], None], holder: dict[str, Injector],

@@ -245,6 +245,7 @@ def _check_header(path: Path, payload: dict[str, Any], expected_modality: str | 
 
 def _build_model(path: Path, payload: dict[str, Any], modality: str) -> PlaceNet:
     model = PlaceNet(modality=modality)
+    _check_dtypes(path, payload["state_dict"], expected=model.state_dict())
     try:
         model.load_state_dict(payload["state_dict"], strict=True)
     except (RuntimeError, TypeError, ValueError, KeyError) as exc:
@@ -257,6 +258,17 @@ def _build_model(path: Path, payload: dict[str, Any], modality: str) -> PlaceNet
     except (ValueError, TypeError, RuntimeError) as exc:
         raise EstimatorError(f"PlaceNet weights {path}: bad 'wrench_scale': {exc}") from exc
     return model
+
+
+def _check_dtypes(path: Path, given: dict[Any, Any], *, expected: dict[str, Any]) -> None:
+    """Every tensor of the file has the dtype of the model's own: ``load_state_dict`` would
+    copy int64 weights into the float ones, silently truncated to whole numbers."""
+    for name, reference in expected.items():
+        tensor = given.get(name)
+        if isinstance(tensor, torch.Tensor) and tensor.dtype != reference.dtype:
+            raise EstimatorError(f"PlaceNet weights {path}: tensor {name!r} is "
+                                 f"{str(tensor.dtype).removeprefix('torch.')}, the network's is "
+                                 f"{str(reference.dtype).removeprefix('torch.')}")
 
 
 def load_placenet(path: str | Path, *, expected_modality: str | None = None

@@ -170,6 +170,10 @@ class _PlanReader:
                 self.error(self.where.key("plan", 0, "set"),
                            f"set.{key}: a port value is a string, number or boolean")
                 continue
+            problem = _number_problem(value)
+            if problem:  # blamed here, at the plan's line, not later on the tree's port
+                self.error(self.set_line(key), f"set.{key}: {problem}")
+                continue
             text = ("true" if value else "false") if isinstance(value, bool) else str(value)
             node, dot, port = key.rpartition(".")
             if dot:
@@ -177,6 +181,12 @@ class _PlanReader:
             else:
                 ports[key] = text
         return ports, nodes
+
+    def set_line(self, key: str) -> int:
+        """The line of ``key`` in a ``[plan.set]`` table, or of the ``set = {...}`` key."""
+        if any(name == "plan.set" for name, _, _ in self.where.tables):
+            return self.where.key("plan.set", 0, key)
+        return self.where.key("plan", 0, "set")
 
     # ---------------------------------------------------------------- [[fault]]
     def faults(self, value: Any) -> tuple[FaultSpec, ...]:
@@ -310,6 +320,15 @@ _TOML_WHERE = re.compile(r"\s*\(at line (\d+), column (\d+)\)\s*$")
 PLAN_FILE_MAX_BYTES = 1024 * 1024  # the suite's plans are < 2 kB
 
 
+def _number_problem(value: Any) -> str | None:
+    """Why a number of a plan's ``set`` table can be no port's value, or None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return f"{value} is not a finite number; port values must be finite"
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 2**63:
+        return "an integer beyond 64 bits; no port takes it"
+    return None
+
+
 def load_plan(path: str | Path) -> Plan:
     """Read and check a plan file (everything but the node globs, which need the tree)."""
     path = Path(path)
@@ -330,4 +349,8 @@ def load_plan(path: str | Path) -> Plan:
         message = _TOML_WHERE.sub("", message)
         raise PlanError([PlanProblem(str(path), line, f"TOML syntax error: {message}{column}")]
                         ) from None
+    except RecursionError:  # arrays in arrays thousands deep: no plan needs more than two
+        raise PlanError([PlanProblem(str(path), 1, "values are nested too deeply to read "
+                                     "(arrays or tables inside each other hundreds of levels "
+                                     "deep)")]) from None
     return _PlanReader(path, text).read(data)

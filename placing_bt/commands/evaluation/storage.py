@@ -32,18 +32,52 @@ def read_rows(path: Path) -> list[Row]:
     """The complete rows of a results.csv; a last line cut off by a crash is dropped."""
     if not path.exists():
         return []
-    text = path.read_text(encoding="utf-8")
+    text = _text(path)
     if text and not text.endswith("\n"):
         text = text[:text.rfind("\n") + 1]  # killed mid-write: that trial runs again
     reader = csv.reader(text.splitlines())
-    header = next(reader, None)
-    if header is None:
-        return []
-    if tuple(header) != COLUMNS:
-        raise CampaignError(f"{path}: columns {header} are not {list(COLUMNS)}; is this a "
-                            f"results.csv of another version? use a new --out")
-    return [dict(zip(COLUMNS, values, strict=True)) for values in reader
-            if len(values) == len(COLUMNS) and values[6] in ("True", "False")]
+    try:
+        header = next(reader, None)
+        if header is None:
+            return []
+        if tuple(header) != COLUMNS:
+            raise CampaignError(f"{path}: columns {header} are not {list(COLUMNS)}; is this a "
+                                f"results.csv of another version? use a new --out")
+        rows, lines = [], {}
+        for values in reader:
+            if len(values) != len(COLUMNS) or values[6] not in ("True", "False"):
+                continue
+            row = dict(zip(COLUMNS, values, strict=True))
+            _refuse_a_second_row(path, row, lines, line=reader.line_num)
+            rows.append(row)
+    except csv.Error as error:  # a NUL byte, a broken quote
+        raise CampaignError(f"{path}:{reader.line_num}: not a CSV row ({error}); is the file "
+                            "damaged? restore it or use a new --out") from None
+    return rows
+
+
+def _text(path: Path) -> str:
+    """The file as text: UTF-8 and no NUL (what a damaged or foreign file has)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise CampaignError(f"{path}: byte {error.start} is not UTF-8 text; a campaign file "
+                            "holds text only: restore it or use a new --out") from None
+    if "\0" in text:
+        line = text.count("\n", 0, text.index("\0")) + 1
+        raise CampaignError(f"{path}:{line}: a NUL byte; a campaign file holds text only: "
+                            "restore it or use a new --out")
+    return text
+
+
+def _refuse_a_second_row(path: Path, row: Row, lines: dict[RowKey, int], *, line: int) -> None:
+    """Two rows of one trial (a copied or merged file) would leave its outcome to chance."""
+    key = tuple(row[c] for c in KEY_COLUMNS)
+    if key in lines:
+        named = ", ".join(f"{c}={v}" for c, v in zip(KEY_COLUMNS, key, strict=True))
+        raise CampaignError(f"{path}: lines {lines[key]} and {line} are both the trial "
+                            f"{named}; a trial has one row: delete one of them")
+    lines[key] = line
 
 
 def write_rows(path: Path, rows: Iterable[Row]) -> None:
@@ -82,7 +116,7 @@ def order_rows(rows: Iterable[Row], plan: Sequence[TrialKey]) -> list[Row]:
             raise CampaignError(
                 f"results.csv holds a trial that is not in this campaign ({named}): a "
                 f"different --seed or a smaller protocol? use the same options or a new --out")
-        by_key.setdefault(key, row)  # a duplicate (two runs on one folder): keep the first
+        by_key.setdefault(key, row)  # read_rows refused a file with two rows of a trial
     return sorted(by_key.values(), key=lambda r: index[tuple(r[c] for c in KEY_COLUMNS)])
 
 
@@ -94,7 +128,7 @@ def check_manifest(path: Path, *, seed: int, weights: Mapping[str, Mapping[str, 
     manifest = {"seed": seed, "sensor": sensor, "trees": trees, "weights": dict(weights)}
     if not path.exists():
         return manifest
-    old = json.loads(path.read_text())
+    old = _read_manifest(path)
     if old.get("sensor", DEFAULT_SENSOR) != sensor:
         raise CampaignError(f"{path.parent} holds a campaign on sensor profile "
                             f"{old.get('sensor')!r}, not {sensor!r}: use a new --out")
@@ -114,3 +148,27 @@ def check_manifest(path: Path, *, seed: int, weights: Mapping[str, Mapping[str, 
             "invocations": old.get("invocations", [])}
 
 
+
+
+def _read_manifest(path: Path) -> dict[str, Any]:
+    """campaign.json as a JSON object; CampaignError naming the file if it is anything else."""
+    why = None
+    try:
+        old = json.loads(_text(path))
+    except json.JSONDecodeError as error:
+        why = f"not JSON (line {error.lineno}, column {error.colno}: {error.msg})"
+    except RecursionError:
+        why = "nested too deeply to be a campaign file"
+    else:
+        if not isinstance(old, dict):
+            why = f"a JSON {type(old).__name__}, not an object"
+        elif not isinstance(old.get("weights", {}), dict) or not all(
+                isinstance(entry, dict) and isinstance(entry.get("sha256"), str)
+                for entry in old.get("weights", {}).values()):
+            why = "'weights' is not a table of {path, sha256} entries"
+        elif not isinstance(old.get("invocations", []), list):
+            why = "'invocations' is not a list"
+    if why is not None:
+        raise CampaignError(f"{path}: {why}; it records the campaign's seed, trees and "
+                            "history: restore it or use a new --out")
+    return old
