@@ -75,14 +75,15 @@ def test_inject_coverage_stops_the_whole_suite(tmp_path: Path, signals: list[str
     verify_recording(out / f"{PLANS[1]}.rrd")
 
 
-def test_bench_episode_stops_on_sigterm(tmp_path: Path) -> None:
+@pytest.mark.parametrize("signals", [["SIGTERM"], ["SIGTERM", "SIGTERM", "SIGINT"]])
+def test_bench_episode_stops_on_sigterm(tmp_path: Path, signals: list[str]) -> None:
     log = tmp_path / "stderr.txt"
     scratch = tmp_path / "tmp"
     scratch.mkdir()
     process = start_waiting(["bench", "episode", "--pairs", "1"], run=1, log=log,
                             env={**os.environ, "TMPDIR": str(scratch)})
     wait_for_line(process, MARK, log=log)  # in the warm-up episode
-    process.send_signal(signal.SIGTERM)
+    _signal(process, signals)
     out, _ = process.communicate(timeout=300)
     err = log.read_text()
     assert process.returncode == interrupts.EXIT_INTERRUPTED, err
