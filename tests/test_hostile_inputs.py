@@ -159,13 +159,17 @@ def test_a_plans_inf_is_blamed_on_the_plans_line(tmp_path: Path,
     assert not (tmp_path / "out").exists()
 
 
-def test_an_out_folder_made_for_a_refused_plan_is_removed(
+def test_a_plans_out_of_range_values_are_blamed_on_its_line_and_leave_no_folder(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     plan = tmp_path / "wide.toml"
-    plan.write_text(plan_text().replace('name = "p"\n', 'name = "p"\nset = { in_hand_deg = 500 }'))
+    plan.write_text(plan_text().replace(
+        'name = "p"\n', 'name = "p"\nset = { in_hand_deg = 500, "handover.offset" = 7 }'))
     code = cli("inject", CYLINDER, str(plan), "--out", str(tmp_path / "new" / "out"))
-    refused(capsys, code, "in_hand_deg", "outside the allowed range")
-    assert list(tmp_path.iterdir()) == [plan]
+    err = refused(capsys, code,
+                  f"(set at {plan}:3): 500 is outside the allowed range [-75, 75] deg",
+                  f"{plan}:3: set.handover.offset = 7: port 'offset' (float): 7 m is outside")
+    assert "--set" not in err
+    assert list(tmp_path.iterdir()) == [plan]  # the --out folders it made are gone again
 
 
 # --- F16: object files and meshes -----------------------------------------------------------

@@ -45,7 +45,8 @@ def run_plan(plan: Plan, *, tree: Path | None = None, out_dir: Path | None = Non
             holder["injector"] = Injector(plan, loaded, robot, runner, watch=True)
 
         spec = TrialSpec(tree=Path(tree), ports=plan.ports, nodes=plan.nodes, seed=plan.seed,
-                         record=recording, max_sim_time=plan.max_sim_time, robot=robot)
+                         record=recording, max_sim_time=plan.max_sim_time, robot=robot,
+                         origins=plan.origins)
         outcome = _run(spec, hook, holder, plan, str(tree), json_path)
         if outcome.status == "INTERRUPTED":
             # Stopped by the user, not by the fault: nothing to judge, and nothing (such as

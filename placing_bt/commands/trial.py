@@ -35,6 +35,9 @@ class TrialSpec:
     tree_path: tuple[Path, ...] = ()  # --tree-path: further folders includes may come from
     tree_id: str | None = None  # --tree ID: which <BehaviorTree> of the file runs
     robot: str = backends.DEFAULT  # --robot: the backend's name
+    # PORT or NODE.PORT -> "file:line" of a value that came from a file (a fault plan's set
+    # table), where the loader reports a problem with it instead of blaming --set.
+    origins: Mapping[str, str] = field(default_factory=dict)
 
 
 Hook = Callable[[LoadedTree, object, Runner], None]
@@ -81,7 +84,8 @@ def load(spec: TrialSpec) -> LoadedTree:
     blackboard.reset()
     try:
         return load_tree(spec.tree, overrides=ports, node_overrides=spec.nodes,
-                         palette=nodes, search_path=spec.tree_path, tree_id=spec.tree_id)
+                         palette=nodes, search_path=spec.tree_path, tree_id=spec.tree_id,
+                         override_origins=spec.origins)
     except (TreeError, ValueError, OSError) as error:
         raise BadInput(str(error)) from None
 

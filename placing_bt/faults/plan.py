@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -75,5 +75,6 @@ class Plan:
     nodes: dict[str, dict[str, str]]
     faults: tuple[FaultSpec, ...]
     expect: Expectation
+    origins: dict[str, str] = field(default_factory=dict)  # set key -> "plan.toml:LINE"
 
 

@@ -146,7 +146,8 @@ class _PlanReader:
         return Plan(path=self.path, name=str(name),
                     description=str(settings.get("description", "")),
                     tree=(self.path.parent / tree) if tree else None, seed=seed,
-                    max_sim_time=limit, ports=ports, nodes=nodes, faults=faults, expect=expect)
+                    max_sim_time=limit, ports=ports, nodes=nodes, faults=faults, expect=expect,
+                    origins=self.set_origins(settings.get("set", {})))
 
     def typed(self, table: dict[str, Any], key: str, param: Param, name: str,
               index: int = 0) -> Any:
@@ -181,6 +182,11 @@ class _PlanReader:
             else:
                 ports[key] = text
         return ports, nodes
+
+    def set_origins(self, values: Any) -> dict[str, str]:
+        """Where each key of the ``set`` table is: the tree loader reports a bad value there."""
+        keys = values if isinstance(values, dict) else {}
+        return {key: f"{self.path}:{self.set_line(key)}" for key in keys}
 
     def set_line(self, key: str) -> int:
         """The line of ``key`` in a ``[plan.set]`` table, or of the ``set = {...}`` key."""

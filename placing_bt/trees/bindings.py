@@ -56,8 +56,9 @@ class _Bindings:
             found[attribute] = _Attribute(attribute, text, where, label)
         for key in self.override_keys(path, name):
             for attribute, text in self.node_overrides[key].items():
-                found[attribute] = _Attribute(attribute, text, doc.where(element),
-                                              f"--set {key}.{attribute}={text}")
+                origin = self.override_origins.get(f"{key}.{attribute}")
+                found[attribute] = _Attribute(attribute, text, origin or doc.where(element),
+                                              self.override_label(f"{key}.{attribute}", text))
         return list(found.values())
 
     def override_keys(self, path: str, name: str) -> list[str]:

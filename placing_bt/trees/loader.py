@@ -39,7 +39,8 @@ def load_tree(path: str | Path, *, overrides: Mapping[str, str] | None = None,
               node_overrides: Mapping[str, Mapping[str, str]] | None = None,
               palette: Mapping[str, type] | None = None,
               search_path: Sequence[str | Path] = (), tree_id: str | None = None,
-              enums: Mapping[str, int] | None = None) -> LoadedTree:
+              enums: Mapping[str, int] | None = None,
+              override_origins: Mapping[str, str] | None = None) -> LoadedTree:
     """Load and build the main tree of ``path``; raise TreeError listing every problem.
 
     ``overrides`` set the main tree's declared ports (``--set port=value``); ``node_overrides``
@@ -49,13 +50,15 @@ def load_tree(path: str | Path, *, overrides: Mapping[str, str] | None = None,
     file's folder, the shipped ``trees/`` folder or a folder of ``search_path``
     (``--tree-path``). ``tree_id`` chooses the tree to run (default:
     ``main_tree_to_execute``, or the file's only tree); ``enums`` are the names scripts may use
-    for integers (BT.CPP's scripting enums).
+    for integers (BT.CPP's scripting enums). ``override_origins`` maps a key of ``overrides``
+    (``PORT``) or of ``node_overrides`` (``NODE.PORT``) to the ``file:line`` it came from (a
+    fault plan's ``set`` table): a problem with that value is reported there, not as ``--set``.
     """
     nodes = _merged_palette(default_palette() if palette is None else palette)
     loader = _Loader(nodes, dict(overrides or {}),
                      {key: dict(ports) for key, ports in (node_overrides or {}).items()},
                      search_path=[Path(folder) for folder in search_path],
-                     tree_id=tree_id, enums=enums)
+                     tree_id=tree_id, enums=enums, override_origins=override_origins)
     with _cyclic_gc_paused():
         return loader.load(Path(path))
 
@@ -93,12 +96,14 @@ class _Loader(_Reading, _Models, _Building, _Bindings, _Conditions, _SubTrees, _
     def __init__(self, palette: dict[str, type], overrides: dict[str, str],
                  node_overrides: dict[str, dict[str, str]],
                  search_path: Sequence[Path] = (), tree_id: str | None = None,
-                 enums: Mapping[str, int] | None = None) -> None:
+                 enums: Mapping[str, int] | None = None,
+                 override_origins: Mapping[str, str] | None = None) -> None:
         self.palette = palette
         self.search_path = tuple(search_path)
         self.include_roots: tuple[Path, ...] = ()
         self.overrides = overrides
         self.node_overrides = node_overrides
+        self.override_origins = dict(override_origins or {})
         self.problems: list[Problem] = []
         self._seen: set[Problem] = set()
         self.documents: dict[Path, _Document] = {}

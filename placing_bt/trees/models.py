@@ -173,7 +173,8 @@ class _Models:
         tree_where = self.where_of_tree(main_id)
         for name, text in self.overrides.items():
             if name not in declared:
-                self.error(model.where if model else tree_where,
+                self.error(self.override_origins.get(name) or
+                           (model.where if model else tree_where),
                            self.unknown_root_port(main_id, name, text, declared))
         bindings: dict[str, _Bound] = {}
         values: dict[str, tuple[Port, Any]] = {}
@@ -187,7 +188,7 @@ class _Models:
 
     def unknown_root_port(self, main_id: str, name: str, text: str,
                           declared: Mapping[str, Port]) -> str:
-        head = f"--set {name}={text}: "
+        head = f"{self.override_label(name, text)}: "
         if not declared:
             return (head + f"main tree '{main_id}' declares no ports (declare them in "
                     f"<TreeNodesModel><SubTree ID=\"{main_id}\">; a node's port is set "
@@ -200,14 +201,23 @@ class _Models:
             return None
         if port.name in self.overrides:
             text = self.overrides[port.name]
+            where = self.override_origins.get(port.name, where)  # a plan's line, if from one
             value = self.typed_text(port, text, where,
-                                    f"--set {port.name}={text}: port '{port.name}'")
+                                    f"{self.override_label(port.name, text)}: port "
+                                    f"'{port.name}'")
             return None if value is _INVALID else _Text(text, value, port.type != "any", where)
         if port.default is None:
             self.error(where, f"main tree port '{port.name}' ({port.type_name}) has no default: "
                               f"set it with --set {port.name}=VALUE")
             return None
         return _Text(format_literal(port.default), port.default, port.type != "any", where)
+
+    def override_label(self, key: str, text: str) -> str:
+        """How a message names an override: ``--set KEY=TEXT``, or ``set.KEY = TEXT`` when it
+        came from a file (a fault plan's ``set`` table, at ``override_origins[KEY]``)."""
+        if key in self.override_origins:
+            return f"set.{key} = {text}"
+        return f"--set {key}={text}"
 
     def typed_text(self, port: Port, text: str, where: str, label: str) -> Any:
         """``text`` converted to a declared port's type (text itself for ``any``)."""
