@@ -4,7 +4,7 @@
 Duplicate objects for ``collect``, two rows of one trial in results.csv, weights of the wrong
 dtype, integers too large for a float, files nested thousands of levels deep, a corrupt
 campaign.json, binary bytes in results.csv, absurd or broken mesh files, and a fault plan's
-non-finite ``set`` value, blamed on the plan's own line.
+bad ``set`` values, blamed on the plan's own line.
 """
 
 from __future__ import annotations
