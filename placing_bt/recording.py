@@ -24,6 +24,7 @@ the global one), so several runs in one process each get their own file.
 
 from __future__ import annotations
 
+import errno
 import math
 import os
 import shutil
@@ -43,7 +44,7 @@ from scipy.spatial.transform import Rotation
 
 from placing_bt import blackboard
 from placing_bt.behaviours.base import node_path
-from placing_bt.interrupts import partial_path
+from placing_bt.output_files import create_new, partial_path
 from placing_bt.robot import TORSO_JOINT
 
 if TYPE_CHECKING:
@@ -204,6 +205,7 @@ class Recorder:
         # Written beside the target and moved into place by close(): a killed run leaves a
         # hidden partial file, never a truncated recording under the user's name.
         self.partial = partial_path(self.path)
+        os.close(create_new(self.partial))  # exclusively: never through a link planted there
         self.stream = rr.RecordingStream(application_id, make_default=False,
                                          make_thread_default=False)
         self.stream.save(self.partial, default_blueprint=default_blueprint())
@@ -568,8 +570,12 @@ class Recorder:
             self._record_statuses()  # a halt after the last tick resets nodes to INVALID
             self._log_result(result)
         finally:
-            self.stream.flush()
-            self.stream.disconnect()
+            try:
+                self.stream.flush()
+                self.stream.disconnect()
+            except RuntimeError as error:  # rerun's file writer failed (a full disk, usually)
+                self.partial.unlink(missing_ok=True)
+                raise _write_failure(self.path, error) from None
             os.replace(self.partial, self.path)
 
     def discard(self) -> None:
@@ -683,3 +689,16 @@ def verify_recording(path: Path | str) -> None:
     if proc.returncode != 0:
         raise RuntimeError(f"rerun rrd verify {path} failed (exit {proc.returncode}):\n"
                            f"{proc.stdout}{proc.stderr}")
+
+
+def _write_failure(path: Path, error: RuntimeError) -> OSError:
+    """The OSError for a recording rerun could not write: ENOSPC when the disk is full (rerun
+    reports only that its writer thread stopped), else EIO with rerun's message."""
+    try:
+        stats = os.statvfs(path.parent)
+        full = stats.f_bavail * stats.f_frsize < 1024 * 1024
+    except OSError:
+        full = False
+    if full:
+        return OSError(errno.ENOSPC, f"{path}: no space left on device")
+    return OSError(errno.EIO, f"{path}: {error}")

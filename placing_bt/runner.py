@@ -20,7 +20,7 @@ from py_trees.common import Status
 
 from placing_bt import blackboard
 from placing_bt.behaviours.control_base import tick_once
-from placing_bt.interrupts import write_text_atomically
+from placing_bt.output_files import write_atomically
 from placing_bt.robot import Robot
 
 TICK_PERIOD = 0.01  # s: the seed code's 100 Hz contact monitoring
@@ -44,6 +44,7 @@ class RunResult:
     failures: list[str] = field(default_factory=list)
     blackboard: dict[str, Any] = field(default_factory=dict)
     recording: str | None = None
+    recording_error: str | None = None  # why --record's file could not be written (None: it was)
     sensor: str | None = None  # the simulated sensor-and-grasp profile (None: not simulated)
 
     def to_json(self) -> str:
@@ -51,7 +52,7 @@ class RunResult:
 
     def write(self, path: Path | str) -> None:
         """Write the JSON beside ``path`` and move it into place: never a truncated file."""
-        write_text_atomically(Path(path), self.to_json() + "\n")
+        write_atomically(Path(path), self.to_json() + "\n")
 
 
 def _jsonable(value: Any) -> Any:

@@ -31,6 +31,7 @@ from placing_bt import backends, faults, inputs  # noqa: E402
 from placing_bt.commands import evaluation, inject, train  # noqa: E402
 from placing_bt.commands.evaluation import compare  # noqa: E402
 from placing_bt.diagnostics import BadInput  # noqa: E402
+from placing_bt.output_files import write_atomically  # noqa: E402
 
 EXIT_SUCCESS, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -89,7 +90,14 @@ def cmd_run(args: argparse.Namespace) -> int:
                 print(py_trees.display.unicode_tree(trial.tree.root, show_status=True))
             print(_summary(result))
         if args.json:
-            result.write(args.json)
+            try:
+                result.write(args.json)
+            except OSError as error:  # NoSpaceError names the file and says "no space left"
+                print(f"placing-bt: --json: {error}", file=sys.stderr)
+                return EXIT_FAILURE
+    if result.recording_error:
+        print(f"placing-bt: {result.recording_error}", file=sys.stderr)
+        return EXIT_FAILURE
     return EXIT_SUCCESS if result.success else EXIT_FAILURE
 
 
@@ -125,7 +133,7 @@ def cmd_nodes(args: argparse.Namespace) -> int:
         except (inputs.InputError, TreeError, OSError) as error:
             print(f"placing-bt: {error}", file=sys.stderr)
             return EXIT_BAD_INPUT
-        interrupts.write_text_atomically(Path(args.groot), groot_model_xml(palette, trees))
+        write_atomically(Path(args.groot), groot_model_xml(palette, trees))
         print(f"wrote {args.groot}")
         return EXIT_SUCCESS
     if args.trees:

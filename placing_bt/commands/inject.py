@@ -15,7 +15,7 @@ from placing_bt.diagnostics import BadInput
 from placing_bt.faults.checks import Outcome
 from placing_bt.faults.node_coverage import _shown, coverage, coverage_json, coverage_text
 from placing_bt.faults.reader import load_plan
-from placing_bt.interrupts import write_text_atomically
+from placing_bt.output_files import write_atomically
 
 
 def add_subcommand(sub: Any) -> None:
@@ -61,7 +61,7 @@ def cmd_inject(args: argparse.Namespace) -> int:
     print(outcome.report() if not args.quiet else
           f"{'PASS' if outcome.passed else 'FAIL'} {outcome.plan}")
     if args.json:
-        write_text_atomically(Path(args.json),
+        write_atomically(Path(args.json),
                               json.dumps(outcome.to_json(), indent=2, default=str) + "\n")
     return 0 if outcome.passed else 1
 
@@ -106,7 +106,7 @@ def _cmd_coverage(args: argparse.Namespace) -> int:
     print(coverage_text(files))
     print(", ".join(f"{key.replace('_', ' ')} {value}" for key, value in numbers.items()))
     if args.json:
-        write_text_atomically(Path(args.json), json.dumps(
+        write_atomically(Path(args.json), json.dumps(
             {"numbers": numbers, "coverage": coverage_json(files),
              "plans": [o.to_json() for o in report.outcomes]}, indent=2, default=str) + "\n")
     return 0 if numbers["plans_passed"] == numbers["faults_tried"] else 1

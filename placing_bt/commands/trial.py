@@ -20,6 +20,7 @@ import py_trees
 from placing_bt import backends, blackboard, interrupts
 from placing_bt.diagnostics import BadInput
 from placing_bt.estimation import EstimatorError, default_weights
+from placing_bt.output_files import no_space
 from placing_bt.runner import Runner, RunResult
 from placing_bt.trees import LoadedTree, TreeError, load_tree
 
@@ -102,6 +103,7 @@ def run_trial(spec: TrialSpec, *, hooks: list[Hook] | None = None) -> Trial:
     runner: Runner | None = None
     recorder: Recorder | None = None
     result: RunResult | None = None
+    recording_error: str | None = None
     try:
         loaded = load(spec)
         source = backend(spec.robot)
@@ -113,9 +115,13 @@ def run_trial(spec: TrialSpec, *, hooks: list[Hook] | None = None) -> Trial:
             if spec.record:
                 # Each tick it samples the robot the runner hands it: what the nodes talk to
                 # (a fault proxy, if a hook puts one in front of the backend's robot).
-                recorder = Recorder(Path(spec.record), robot=connection.robot,
-                                    scene=connection.scene, tree_root=loaded.root)
-                runner.observe(recorder)
+                try:
+                    recorder = Recorder(Path(spec.record), robot=connection.robot,
+                                        scene=connection.scene, tree_root=loaded.root)
+                except OSError as error:  # the run goes on; its result says why
+                    recording_error = _recording_problem(spec, error)
+                else:
+                    runner.observe(recorder)
         for hook in hooks or []:
             hook(loaded, connection.robot, runner)
         try:
@@ -142,6 +148,7 @@ def run_trial(spec: TrialSpec, *, hooks: list[Hook] | None = None) -> Trial:
         if runner is not None:
             runner.halt_quietly()
         result = interrupted_result(spec, runner, time.perf_counter() - started)
+    result.recording_error = recording_error
     return _finish(spec, result, loaded=loaded, connection=connection, recorder=recorder)
 
 
@@ -160,17 +167,29 @@ def _finish(spec: TrialSpec, result: RunResult, *, loaded: LoadedTree | None,
     with interrupts.deferred():  # the files are written whatever arrives now
         if connection is not None:  # the backend's sensor profile, if it names one
             result.sensor = getattr(connection.scene, "sensor", None)
-        if spec.record:
-            result.recording = str(spec.record)
-            if recorder is None:
-                connection = connection or backend(spec.robot).connect(seed=spec.seed or 0)
-                recorder = Recorder(Path(spec.record), robot=connection.robot,
-                                    scene=connection.scene,
-                                    tree_root=loaded.root if loaded else _placeholder(spec))
-            recorder.close(result)
+        if spec.record and result.recording_error is None:
+            try:
+                if recorder is None:
+                    connection = connection or backend(spec.robot).connect(seed=spec.seed or 0)
+                    recorder = Recorder(Path(spec.record), robot=connection.robot,
+                                        scene=connection.scene,
+                                        tree_root=loaded.root if loaded else _placeholder(spec))
+                recorder.close(result)
+                result.recording = str(spec.record)
+            except OSError as error:  # the recording is lost, the result is not
+                result.recording_error = _recording_problem(spec, error)
+        if result.recording_error is not None:
+            result.failures.append(result.recording_error)
+            if recorder is not None:
+                recorder.discard()  # its hidden partial goes too
         if connection is not None:
             connection.close()
     return Trial(result=result, tree=loaded)
+
+
+def _recording_problem(spec: TrialSpec, error: OSError) -> str:
+    reason = "no space left on device" if no_space(error) else (error.strerror or str(error))
+    return f"--record {spec.record}: not written: {reason}"
 
 
 def interrupted_result(spec: TrialSpec, runner: Runner | None, wall: float) -> RunResult:

@@ -45,6 +45,8 @@ from typing import Any
 
 import numpy as np
 
+from placing_bt.output_files import partial_path
+
 FORMAT_TAG = "placing_bt.dataset"
 FORMAT_VERSION = 1
 META_FILE = "dataset.json"
@@ -186,7 +188,9 @@ def _fields_json() -> dict[str, Any]:
 
 def _atomic_write(path: Path, write: Any) -> None:
     """Write via a temp file in the same directory and rename, so readers never see half."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    # mkstemp creates with O_EXCL; the name stays within 255 bytes for a long target name
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=partial_path(path, reserve=13).name + ".",
+                               suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
             write(f)

@@ -39,6 +39,7 @@ from placing_bt.estimation.rotations import (
     rot6d_to_matrix,
     rot6d_to_matrix_np,
 )
+from placing_bt.output_files import partial_path
 
 MODALITIES: tuple[str, ...] = ("tactile", "tactile-ft", "ft")
 FORMAT_TAG = "placing_bt.placenet"
@@ -162,7 +163,9 @@ def save_placenet(path: str | Path, model: PlaceNet, *, card: Mapping[str, Any])
         "card": plain_card,
     }
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    # mkstemp creates with O_EXCL; the name stays within 255 bytes for a long target name
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=partial_path(path, reserve=13).name + ".",
+                               suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
             torch.save(payload, f)

@@ -29,7 +29,7 @@ from placing_bt.commands.evaluation.storage import (
     write_rows,
 )
 from placing_bt.executors import Executor, WorkerSetup, default_workers, make_executor
-from placing_bt.interrupts import write_text_atomically
+from placing_bt.output_files import IsASymlink, open_lock, write_atomically
 
 LOCK_FILE = "campaign.lock"
 
@@ -77,7 +77,10 @@ def folder_lock(out: Path) -> Iterator[None]:
     exits, however it ends (a SIGKILL leaves no stale lock).
     """
     path = out / LOCK_FILE
-    handle = path.open("a+")
+    try:  # never through a symlink planted at the lock's name: its target would be truncated
+        handle = os.fdopen(open_lock(path), "r+")
+    except IsASymlink as error:
+        raise CampaignError(f"--out {out}: {error}") from None
     try:
         try:
             fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -105,7 +108,7 @@ def _run_locked(config: CampaignConfig, *, out: Path, workers: int | None, limit
                               sensor=config.sensor)
     rows = order_rows(read_rows(csv_path), plan)
     write_rows(csv_path, rows)  # canonical, and any torn last line gone before appending
-    write_text_atomically(manifest_path, json.dumps(manifest, indent=2) + "\n")
+    write_atomically(manifest_path, json.dumps(manifest, indent=2) + "\n")
     done = {tuple(r[c] for c in KEY_COLUMNS) for r in rows}
     todo = [key for key in plan if key.row_key not in done]
     if limit is not None:
@@ -146,7 +149,7 @@ def _run_locked(config: CampaignConfig, *, out: Path, workers: int | None, limit
              "workers": described.get("workers", workers), **described,
              "retried": outcome.retried, "worker_lost": outcome.abandoned,
              "interrupted": outcome.interrupted, "git": _git_revision()})
-        write_text_atomically(manifest_path, json.dumps(manifest, indent=2) + "\n")
+        write_atomically(manifest_path, json.dumps(manifest, indent=2) + "\n")
     if outcome.complete:
         write_reports(out=out, config=config, cells=cells, rows=rows, weights=weights,
                       invocations=manifest.get("invocations", []))

@@ -15,6 +15,7 @@ from placing_bt.commands.evaluation.protocol import REPO, TREE, CampaignConfig, 
 from placing_bt.commands.evaluation.stats import summarize
 from placing_bt.commands.evaluation.storage import Row
 from placing_bt.commands.evaluation.tables import render_comparison_table, render_table
+from placing_bt.output_files import write_atomically
 
 
 def write_reports(*, out: Path, config: CampaignConfig, cells: Sequence[Cell],
@@ -28,7 +29,7 @@ def write_reports(*, out: Path, config: CampaignConfig, cells: Sequence[Cell],
         text += "\n" + render_comparison_table(int(number), table)
         text += (f"\nSimulated sensor-and-grasp profile: `{config.sensor}` "
                  "(docs/SENSOR_MODEL.md).\n")
-        (out / f"table{number}.md").write_text(text)
+        write_atomically(out / f"table{number}.md", text)
     summary = {
         "protocol": {**asdict(config), "tree": str(TREE.relative_to(REPO)),
                      "arm_pose_indices": list(range(config.arm_poses)),
@@ -46,7 +47,7 @@ def write_reports(*, out: Path, config: CampaignConfig, cells: Sequence[Cell],
                    "trials_worker_lost": sum(i.get("worker_lost", 0) for i in invocations),
                    "git": _git_revision()},
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_atomically(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     write_plots(out=out, tables=tables, rows=rows, in_hand_deg=config.in_hand_deg)
 
 
