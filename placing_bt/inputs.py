@@ -17,6 +17,7 @@ import stat
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
+from placing_bt.output_files import NAME_MAX_BYTES
 from placing_bt.ports import SEED_RANGE, Range
 
 
@@ -73,18 +74,77 @@ def read_regular_file(path: Path, *, limit: int, what: str) -> bytes:
     return data
 
 
+# --- the inputs of a command -------------------------------------------------------------------
+REPO = Path(__file__).resolve().parents[1]
+SHIPPED_INPUTS: tuple[Path, ...] = (REPO / "trees", REPO / "models", REPO / "sim_world")
+"""What every command may read whatever it is given: the tree library, the shipped weights
+(every sensor profile's), the object catalogue, the placing poses and the meshes."""
+MAX_INPUT_FILES = 200_000  # files listed under input folders (a dataset's shards)
+
+
+class Inputs:
+    """Every file a command reads, by identity (through symlinks and '..'), with the name it
+    was given by: outputs are checked against it (``check_outputs``).
+
+    Folders count with every file under them; the shipped data (``SHIPPED_INPUTS``) is always
+    in, since any tree may name a shipped weights file or a catalogue object at run time.
+    """
+
+    def __init__(self, paths: Iterable[str | Path | None] = ()) -> None:
+        self.files: dict[Path, Path] = {}
+        self._identities: dict[tuple[int, int], Path] = {}
+        for path in (*SHIPPED_INPUTS, *paths):
+            if path is not None and str(path) != "":
+                self.add(Path(path))
+
+    def add(self, path: Path) -> None:
+        if path.is_dir():
+            for count, file in enumerate(_files_under(path)):
+                if count >= MAX_INPUT_FILES:
+                    break
+                self._add_file(file, named=file)
+        else:
+            self._add_file(path, named=path)
+
+    def _add_file(self, path: Path, *, named: Path) -> None:
+        self.files.setdefault(_identity(path), named)
+        try:  # a hard link is the same file under another name
+            info = path.stat()
+        except OSError:
+            return
+        self._identities.setdefault((info.st_dev, info.st_ino), named)
+
+    def which(self, path: Path) -> Path | None:
+        """The input ``path`` would overwrite (directly or through a symlink), or None."""
+        if _identity(path) in self.files:
+            return self.files[_identity(path)]
+        try:
+            info = path.stat()
+        except OSError:
+            return None
+        return self._identities.get((info.st_dev, info.st_ino))
+
+
+def _files_under(folder: Path) -> Iterable[Path]:
+    for parent, folders, names in os.walk(folder, followlinks=False):
+        folders[:] = [name for name in folders if name != "__pycache__"]
+        for name in names:
+            yield Path(parent) / name
+
+
 # --- output paths ------------------------------------------------------------------------------
 def check_outputs(outputs: Mapping[str, str | Path | None],
-                  inputs: Iterable[str | Path | None] = ()) -> dict[str, Path]:
+                  inputs: Iterable[str | Path | None] | Inputs = ()) -> dict[str, Path]:
     """Check the files a command will write, before it starts; return them as Paths.
 
     ``outputs``: option -> path (None = not asked for). Each must not be a directory, its
-    folder must exist and be writable, no two outputs may be the same file, and none may be
-    one of ``inputs`` (a ``--json`` over the tree file would destroy it).
+    name must fit in 255 bytes, its folder must exist and be writable, no two outputs may be
+    the same file, and none may be one of ``inputs`` or of the shipped data, directly or
+    through a symlink (a ``--json`` over the tree file would destroy it).
     """
     checked: dict[str, Path] = {}
     seen: dict[Path, str] = {}
-    input_files = {_identity(Path(p)): Path(p) for p in inputs if p is not None}
+    known = inputs if isinstance(inputs, Inputs) else Inputs(inputs)
     for option, value in outputs.items():
         if value is None:
             continue
@@ -92,6 +152,9 @@ def check_outputs(outputs: Mapping[str, str | Path | None],
         where = f"{option} {value}"
         if str(value) == "" or path.is_dir():
             raise InputError(f"{where}: is a directory; give a file name")
+        if len(os.fsencode(path.name)) > NAME_MAX_BYTES:
+            raise InputError(f"{where}: the file name is {len(os.fsencode(path.name))} bytes "
+                             f"long; at most {NAME_MAX_BYTES} are allowed")
         if path.exists() and not path.is_file():
             raise InputError(f"{where}: is not a regular file")
         folder = path.parent if str(path.parent) else Path(".")
@@ -104,22 +167,36 @@ def check_outputs(outputs: Mapping[str, str | Path | None],
         if identity in seen:
             raise InputError(f"{where}: the same file as {seen[identity]}; each output needs "
                              "its own file")
-        if identity in input_files:
-            raise InputError(f"{where}: is an input of this command ({input_files[identity]}); "
+        overwritten = known.which(path)
+        if overwritten is not None:
+            raise InputError(f"{where}: is an input of this command ({overwritten}); "
                              "it would be overwritten")
         seen[identity] = where
         checked[option] = path
     return checked
 
 
-def check_output_folder(option: str, value: str | Path) -> Path:
-    """A folder a command writes into: absent (it is created) or a writable directory."""
+def check_output_folder(option: str, value: str | Path, *, writes: Iterable[str] = (),
+                        inputs: Iterable[str | Path | None] | Inputs = ()) -> Path:
+    """A folder a command writes into: absent (it is created) or a writable directory.
+
+    ``writes``: the names the command writes in it; none may be one of ``inputs`` or of the
+    shipped data, directly or through a symlink.
+    """
     folder = Path(value)
+    if str(value) == "":
+        raise InputError(f"{option}: give a folder")
     if folder.exists() and not folder.is_dir():
         raise InputError(f"{option} {value}: exists and is not a folder")
     parent = folder if folder.exists() else _existing_ancestor(folder)
     if not os.access(parent, os.W_OK | os.X_OK):
         raise InputError(f"{option} {value}: not writable")
+    known = inputs if isinstance(inputs, Inputs) else Inputs(inputs)
+    for name in writes:
+        overwritten = known.which(folder / name)
+        if overwritten is not None:
+            raise InputError(f"{option} {value}: its {name} would overwrite {overwritten}, an "
+                             "input of this command; choose another folder")
     return folder
 
 

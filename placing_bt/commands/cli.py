@@ -61,13 +61,15 @@ def parse_sets(items: Sequence[str]) -> tuple[dict[str, str], dict[str, dict[str
 def cmd_run(args: argparse.Namespace) -> int:
     import py_trees
 
-    from placing_bt.commands.trial import TrialSpec, interrupted_trial, run_trial
+    from placing_bt.commands.trial import TrialSpec, interrupted_trial, run_trial, trial_inputs
 
     spec: TrialSpec | None = None
     try:
         ports, nodes = parse_sets(args.set)
+        read = trial_inputs(args.tree, tree_path=tuple(args.tree_path), ports=ports,
+                            nodes=nodes)
         inputs.check_outputs({"--record": args.record, "--json": args.json},
-                             inputs=[args.tree, args.faults])
+                             inputs=[*read, args.faults])
         spec = TrialSpec(tree=args.tree, ports=ports, nodes=nodes, seed=args.seed,
                          record=Path(args.record) if args.record else None,
                          max_sim_time=args.max_sim_time, tree_path=tuple(args.tree_path),
@@ -125,10 +127,11 @@ def cmd_nodes(args: argparse.Namespace) -> int:
         print(f"placing-bt: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if args.groot:
-        from placing_bt.trees import TreeError, load_tree
+        from placing_bt.trees import TreeError, load_tree, tree_inputs
 
         try:
-            inputs.check_outputs({"--groot": args.groot}, inputs=list(args.trees))
+            read = [file for path in args.trees for file in tree_inputs(path)]
+            inputs.check_outputs({"--groot": args.groot}, inputs=read)
             trees = [load_tree(path, palette=palette) for path in args.trees]
         except (inputs.InputError, TreeError, OSError) as error:
             print(f"placing-bt: {error}", file=sys.stderr)

@@ -386,11 +386,14 @@ DYNAMICS_DEFAULTS = {"mass_scale": 1.0, "friction_scale": 1.0, "com_shift_m": 0.
 def _cmd_collect(args: argparse.Namespace) -> int:
     import sys
 
-    from placing_bt.estimation.dataset import DatasetError, write_dataset
+    from placing_bt.estimation.dataset import META_FILE, SAMPLES_FILE, DatasetError, write_dataset
+    from placing_bt.estimation.shards import SHARDS_FILE
 
     objects = tuple(name.strip() for name in args.objects.split(",") if name.strip())
     try:
-        inputs.check_output_folder("--out", args.out)
+        inputs.check_output_folder("--out", args.out,
+                                   writes=(META_FILE, SAMPLES_FILE, SHARDS_FILE,
+                                           f"shard-00000/{SAMPLES_FILE}"))
         _check_args(args, objects)
     except (ValueError, ExecutorError) as error:
         print(f"placing-bt collect: {error}", file=sys.stderr)

@@ -11,9 +11,11 @@ from typing import Any
 from placing_bt import inputs
 from placing_bt.backends import add_robot_option
 from placing_bt.commands.fault_suite import SUITE, run_plan, run_suite, suite_plans
+from placing_bt.commands.trial import trial_inputs
 from placing_bt.diagnostics import BadInput
 from placing_bt.faults.checks import Outcome
 from placing_bt.faults.node_coverage import _shown, coverage, coverage_json, coverage_text
+from placing_bt.faults.plan import Plan
 from placing_bt.faults.reader import load_plan
 from placing_bt.output_files import write_atomically
 
@@ -52,9 +54,9 @@ def cmd_inject(args: argparse.Namespace) -> int:
         if args.tree is None or args.plan is None:
             print("placing-bt inject: give TREE and PLAN (or --coverage)", file=sys.stderr)
             return 2
-        _check_outputs(args, inputs=[args.tree, args.plan])
-        outcome = run_plan(load_plan(args.plan), tree=args.tree, out_dir=args.out,
-                           robot=args.robot)
+        plan = load_plan(args.plan)
+        _check_outputs(args, plans=[plan], tree=args.tree)
+        outcome = run_plan(plan, tree=args.tree, out_dir=args.out, robot=args.robot)
     except (BadInput, inputs.InputError) as error:
         print(f"placing-bt: {error}", file=sys.stderr)
         return 2
@@ -66,13 +68,22 @@ def cmd_inject(args: argparse.Namespace) -> int:
     return 0 if outcome.passed else 1
 
 
-def _check_outputs(args: argparse.Namespace, *, inputs: list[Path | None]) -> None:
-    """--json and --out are checked before any plan runs (raises InputError)."""
-    from placing_bt import inputs as checks
-
-    checks.check_outputs({"--json": args.json}, inputs=inputs)
+def _check_outputs(args: argparse.Namespace, *, plans: list[Plan], tree: Path | None) -> None:
+    """--json and --out are checked before any plan runs (raises InputError) against every
+    file the plans read: the plans, their trees (``tree`` instead, if given) with includes
+    and weights, and the shipped data. --out gets each plan's NAME.json and NAME.rrd."""
+    read: list[Path] = [plan.path for plan in plans]
+    for plan in plans:
+        plan_tree = tree or plan.tree
+        if plan_tree is not None:
+            read += trial_inputs(Path(plan_tree), ports=plan.ports, nodes=plan.nodes)
+    if args.coverage and args.tree is not None:  # the tree reported on
+        read += trial_inputs(Path(args.tree))
+    known = inputs.Inputs(read)
+    inputs.check_outputs({"--json": args.json}, inputs=known)
     if args.out is not None:
-        checks.check_output_folder("--out", args.out)
+        writes = [f"{plan.name}{suffix}" for plan in plans for suffix in (".json", ".rrd")]
+        inputs.check_output_folder("--out", args.out, writes=writes, inputs=known)
 
 
 def _cmd_coverage(args: argparse.Namespace) -> int:
@@ -81,19 +92,22 @@ def _cmd_coverage(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 2
     plans = suite_plans(args.suite or [SUITE])
-    _check_outputs(args, inputs=plans)
     if not plans:
         print("placing-bt inject --coverage: no plans found", file=sys.stderr)
         return 2
     seen: dict[str, Path] = {}
+    loaded = []
     for path in plans:
-        name = load_plan(path).name  # every plan is checked before any runs
-        if name in seen:
+        plan = load_plan(path)  # every plan is checked before any runs
+        if plan.name in seen:
             # Its result and recording would overwrite the first one's in --out.
-            print(f"placing-bt inject --coverage: plans {seen[name]} and {path} are both named "
-                  f"'{name}'; plan names must be unique within a suite", file=sys.stderr)
+            print(f"placing-bt inject --coverage: plans {seen[plan.name]} and {path} are both "
+                  f"named '{plan.name}'; plan names must be unique within a suite",
+                  file=sys.stderr)
             return 2
-        seen[name] = path
+        seen[plan.name] = path
+        loaded.append(plan)
+    _check_outputs(args, plans=loaded, tree=None)
 
     def progress(outcome: Outcome) -> None:
         if not args.quiet:

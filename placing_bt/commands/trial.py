@@ -22,7 +22,7 @@ from placing_bt.diagnostics import BadInput
 from placing_bt.estimation import EstimatorError, default_weights
 from placing_bt.output_files import no_space
 from placing_bt.runner import Runner, RunResult
-from placing_bt.trees import LoadedTree, TreeError, load_tree
+from placing_bt.trees import LoadedTree, TreeError, load_tree, tree_inputs
 
 
 @dataclass
@@ -47,6 +47,18 @@ here (``runner.use_robot`` puts a proxy in front of the robot)."""
 class Trial:
     result: RunResult
     tree: LoadedTree | None  # None when interrupted before the tree was built
+
+
+def trial_inputs(tree: Path, *, tree_path: tuple[Path, ...] = (),
+                 ports: Mapping[str, str] | None = None,
+                 nodes: Mapping[str, Mapping[str, str]] | None = None) -> list[Path]:
+    """The files a trial of ``tree`` reads, besides the shipped data: the tree, its includes,
+    and the weights files named in it or by the ``--set`` values ``ports`` / ``nodes``."""
+    files = tree_inputs(tree, search_path=tree_path)
+    named = [(ports or {}).get("weights"),
+             *(node_ports.get("weights") for node_ports in (nodes or {}).values())]
+    return files + [Path(value) for value in named
+                    if value and value != "shipped" and not value.startswith("{")]
 
 
 def backend(name: str = backends.DEFAULT) -> backends.Backend:

@@ -20,8 +20,9 @@ conditions), ``subtrees`` (SubTree instances), ``checks`` (after building), ``lo
 from placing_bt.diagnostics import Problem
 from placing_bt.palette import default_palette
 from placing_bt.trees.format import PORT_TYPES, SHIPPED_TREES, TREE_FILE_MAX_BYTES
-from placing_bt.trees.loader import _Loader, _merged_palette, load_tree
+from placing_bt.trees.loader import _Loader, _merged_palette, load_tree, tree_inputs
 from placing_bt.trees.records import LoadedTree, TreeError
 
 __all__ = ["PORT_TYPES", "SHIPPED_TREES", "TREE_FILE_MAX_BYTES", "LoadedTree", "Problem",
-           "TreeError", "_Loader", "_merged_palette", "default_palette", "load_tree"]
+           "TreeError", "_Loader", "_merged_palette", "default_palette", "load_tree",
+           "tree_inputs"]

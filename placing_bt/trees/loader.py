@@ -60,6 +60,28 @@ def load_tree(path: str | Path, *, overrides: Mapping[str, str] | None = None,
         return loader.load(Path(path))
 
 
+def tree_inputs(path: str | Path, *, search_path: Sequence[str | Path] = ()) -> list[Path]:
+    """The files loading ``path`` reads: the file, every file it includes (transitively, as
+    the loader resolves them) and every file a node's ``weights`` attribute names.
+
+    Nothing is built and problems are not reported (``load_tree`` reports them): this is the
+    list outputs are checked against before anything runs.
+    """
+    loader = _Loader(dict(CONTROL_NODES), {}, {},
+                     search_path=[Path(folder) for folder in search_path])
+    main = Path(path)
+    loader.include_roots = (main.resolve().parent, SHIPPED_TREES,
+                            *(Path(folder).resolve() for folder in loader.search_path))
+    loader.read(main, display=str(main), where=None, stack=())
+    files = [main, *(file for file in loader.documents if file != main.resolve())]
+    for document in loader.documents.values():
+        for element in document.root.iter():
+            named = element.get("weights") if isinstance(element.tag, str) else None
+            if named and not named.startswith("{") and named != "shipped":
+                files.append(Path(named))
+    return files
+
+
 @contextmanager
 def _cyclic_gc_paused() -> Iterator[None]:
     """Pause Python's cyclic garbage collector while a tree is built.

@@ -32,6 +32,12 @@ from placing_bt.executors import Executor, WorkerSetup, default_workers, make_ex
 from placing_bt.output_files import IsASymlink, open_lock, write_atomically
 
 LOCK_FILE = "campaign.lock"
+OUTPUT_NAMES: tuple[str, ...] = (
+    "results.csv", "campaign.json", LOCK_FILE, "summary.json", "workers.log",
+    *(f"{name}{number}.{kind}" for number in (1, 2)
+      for name, kind in (("table", "md"), ("success_table", "png"),
+                         ("angular_error_table", "png"), ("error_vs_in_hand_angle_table", "png"))))
+"""The files ``evaluate`` writes into ``--out``: checked against the inputs before it runs."""
 
 
 @dataclass

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from placing_bt import inputs
-from placing_bt.commands.evaluation.campaign import run_campaign
+from placing_bt.commands.evaluation.campaign import OUTPUT_NAMES, run_campaign
 from placing_bt.commands.evaluation.protocol import (
     DEFAULT_ARM_POSES,
     DEFAULT_IN_HAND_DEG,
@@ -86,7 +86,7 @@ def config_from_args(args: argparse.Namespace) -> CampaignConfig:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     try:
-        inputs.check_output_folder("--out", args.out)
+        inputs.check_output_folder("--out", args.out, writes=OUTPUT_NAMES)
         config = config_from_args(args)
         check_executor_options(args)
         outcome = run_campaign(config, out=args.out, workers=args.workers,
