@@ -141,6 +141,8 @@ def cache_dir() -> Path:
     if hasattr(os, "getuid") and info.st_uid != os.getuid():
         raise IsASymlink(f"cache folder {folder}: belongs to another user; set "
                          "PLACING_BT_CACHE to a folder of your own")
+    if info.st_mode & 0o077:  # an older, looser folder of ours: others may not write in it
+        os.chmod(folder, 0o700)
     return folder
 
 

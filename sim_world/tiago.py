@@ -1,22 +1,23 @@
 """The TIAGo model: example-robot-data's ``tiago_no_hand.urdf`` plus a generated Myrmex gripper.
 
-``robot_urdf()`` writes (once per process, into a cache folder) a URDF with absolute mesh paths,
-a parallel gripper on ``wrist_ft_tool_link`` whose two prismatic fingers carry a 95x95x6 mm
-Myrmex foam pad each, a ``gripper_grasping_frame`` between the pads and a fixed
-``gripper_ft_joint`` that carries the wrist F/T sensor. Geometry (docs/SIMULATION.md): palm
-40 mm along the approach axis, pad centres 150 mm from the wrist tool frame, fingers 0..45 mm.
+``robot_urdf()`` writes (into the per-user cache, checked by content on every use) a URDF
+with absolute mesh paths, a parallel gripper on ``wrist_ft_tool_link`` whose two prismatic
+fingers carry a 95x95x6 mm Myrmex foam pad each, a ``gripper_grasping_frame`` between the
+pads and a fixed ``gripper_ft_joint`` that carries the wrist F/T sensor. Geometry
+(docs/SIMULATION.md): palm 40 mm along the approach axis, pad centres 150 mm from the wrist
+tool frame, fingers 0..45 mm.
 Every link has an ``<inertial>``: PyBullet silently gives a link without one 1 kg.
 """
 
 from __future__ import annotations
 
 import hashlib
-import os
 import re
-import tempfile
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
+
+from placing_bt.output_files import cached_file
 
 FINGER_TRAVEL = 0.045  # m per finger
 PAD_SIZE = (0.095, 0.006, 0.095)  # foam: along approach, thickness, across
@@ -49,19 +50,16 @@ def source_urdf() -> Path:
     return example_robot_data_share() / "robots/tiago_description/robots/tiago_no_hand.urdf"
 
 
-def robot_urdf(cache_dir: Path | None = None) -> Path:
-    """Write (if needed) and return the TIAGo + Myrmex gripper URDF."""
-    text = build_urdf_text()
-    digest = hashlib.sha1(text.encode()).hexdigest()[:12]
-    folder = cache_dir or Path(os.environ.get("PLACING_BT_CACHE", tempfile.gettempdir()))
-    folder = Path(folder) / "placing_bt"
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"tiago_myrmex_{digest}.urdf"
-    if not path.exists():
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(text)
-        tmp.replace(path)  # atomic: parallel workers may race here
-    return path
+def robot_urdf() -> Path:
+    """The TIAGo + Myrmex gripper URDF, in the per-user cache (``placing_bt.output_files``).
+
+    The file is used only if its bytes are exactly the ones built now (a stale or tampered file
+    would give other physics); otherwise it is rewritten atomically, never through a symlink,
+    so parallel workers may race here.
+    """
+    data = build_urdf_text().encode("utf-8")
+    digest = hashlib.sha256(data).hexdigest()[:16]
+    return cached_file(f"tiago_myrmex_{digest}.urdf", data)
 
 
 def build_urdf_text(geometry: GripperGeometry = GripperGeometry()) -> str:

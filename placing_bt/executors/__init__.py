@@ -32,7 +32,9 @@ from placing_bt.ports import Range
 
 EXECUTORS: tuple[str, ...] = ("pool", "ray")
 DEFAULT_MAX_ATTEMPTS = 3  # a task that kills this many workers is given up
-WORKERS_RANGE = Range(1, 4096, "workers")  # --workers: a pool of processes or a Ray cluster
+# --workers: a pool of processes or a Ray cluster's actors. 64 is the documented bound
+# (docs/INPUTS.md): a thousand worker processes on a small machine only thrash it.
+WORKERS_RANGE = Range(1, 64, "workers")
 
 
 class ExecutorError(ValueError):
@@ -158,6 +160,13 @@ def check_executor_options(args: Any) -> None:
         raise ExecutorError("--address joins a Ray cluster: it needs --executor ray")
     if args.workers is not None and args.workers < 1:
         raise ExecutorError(f"--workers {args.workers}: need at least 1")
+    cores = default_workers()
+    if args.workers is not None and args.address is None and args.workers > cores:
+        import sys
+
+        print(f"placing-bt: warning: --workers {args.workers} is more than the {cores} cores "
+              "this process may use; the workers will share them and run no faster",
+              file=sys.stderr)
     if args.executor == "ray":
         from placing_bt.executors.ray_executor import import_ray
 
