@@ -150,11 +150,11 @@ def check_outputs(outputs: Mapping[str, str | Path | None],
             continue
         path = Path(value)
         where = f"{option} {value}"
+        if len(os.fsencode(path.name)) > NAME_MAX_BYTES:  # before any stat, which would fail
+            raise InputError(f"{option}: the file name is {len(os.fsencode(path.name))} bytes "
+                             f"long; at most {NAME_MAX_BYTES} are allowed")
         if str(value) == "" or path.is_dir():
             raise InputError(f"{where}: is a directory; give a file name")
-        if len(os.fsencode(path.name)) > NAME_MAX_BYTES:
-            raise InputError(f"{where}: the file name is {len(os.fsencode(path.name))} bytes "
-                             f"long; at most {NAME_MAX_BYTES} are allowed")
         if path.exists() and not path.is_file():
             raise InputError(f"{where}: is not a regular file")
         folder = path.parent if str(path.parent) else Path(".")

@@ -208,7 +208,11 @@ class Recorder:
         os.close(create_new(self.partial))  # exclusively: never through a link planted there
         self.stream = rr.RecordingStream(application_id, make_default=False,
                                          make_thread_default=False)
-        self.stream.save(self.partial, default_blueprint=default_blueprint())
+        try:
+            self.stream.save(self.partial, default_blueprint=default_blueprint())
+        except RuntimeError as error:  # rerun could not write the file's start (a full disk)
+            self.partial.unlink(missing_ok=True)
+            raise _write_failure(self.path, error) from None
         self.stream.send_recording_name(recording_name or self.path.stem)
         self._log_static_scene()
 

@@ -27,6 +27,7 @@ from placing_bt.executors import (
     add_executor_options,
     check_executor_options,
 )
+from placing_bt.output_files import NoSpaceError
 from placing_bt.ports import Range
 
 
@@ -95,6 +96,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     except (CampaignError, inputs.InputError, ExecutorError) as error:
         print(f"placing-bt evaluate: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except NoSpaceError as error:  # the rows written so far are kept; the same command resumes
+        print(f"placing-bt evaluate: {error}; free some space and run the same command again",
+              file=sys.stderr)
+        return EXIT_INCOMPLETE
     print(f"{outcome.done}/{outcome.total} trials in {args.out / 'results.csv'} "
           f"({outcome.ran} run now, {outcome.wall_s:.0f} s wall, executor {args.executor})",
           file=sys.stderr)

@@ -18,7 +18,7 @@ from placing_bt.commands.evaluation.protocol import (
     TrialKey,
 )
 from placing_bt.estimation import DEFAULT_SENSOR
-from placing_bt.output_files import write_atomically
+from placing_bt.output_files import NoSpaceError, no_space, write_atomically
 
 COLUMNS: tuple[str, ...] = ("object", "method", "arm_pose", "in_hand_deg", "repeat", "seed",
                             "success", "angular_error_rad", "failure_reason", "sim_time_s",
@@ -60,12 +60,19 @@ class RowAppender:
     """Appends one row per finished trial and flushes it, so a kill loses at most that row."""
 
     def __init__(self, path: Path) -> None:
+        self._path = path
         self._handle: TextIO = path.open("a", newline="", encoding="utf-8")
         self._writer = csv.DictWriter(self._handle, fieldnames=COLUMNS, lineterminator="\n")
 
     def append(self, row: Row) -> None:
-        self._writer.writerow(row)
-        self._handle.flush()
+        try:
+            self._writer.writerow(row)
+            self._handle.flush()
+        except OSError as error:  # a torn last line is dropped by the next read_rows
+            if no_space(error):
+                raise NoSpaceError(error.errno, f"{self._path}: no space left on device") \
+                    from None
+            raise
 
     def close(self) -> None:
         self._handle.close()
