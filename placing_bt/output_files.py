@@ -31,6 +31,9 @@ _CREATE_NEW = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | getattr(os,
 class NoSpaceError(OSError):
     """The file system is full: the message says so and names the file; no partial is left."""
 
+    def __str__(self) -> str:  # the message alone, without OSError's "[Errno 28]"
+        return self.strerror or super().__str__()
+
 
 def partial_path(target: Path, *, reserve: int = 0) -> Path:
     """The hidden partial of ``target``: ``.NAME.partial-PID`` beside it, or, when that would

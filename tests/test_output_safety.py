@@ -230,6 +230,28 @@ def test_run_json_on_a_full_disk_exits_1_with_no_space_left(
     assert entries(tmp_path) == set()
 
 
+def test_groot_on_a_full_disk_exits_1_with_no_space_left(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setattr(output_files, "_write_all", _disk_fills_after(100))
+    code = cli("nodes", "--groot", tmp_path / "nodes.xml")
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert f"{tmp_path / 'nodes.xml'}: no space left on device" in err and "Traceback" not in err
+    assert entries(tmp_path) == set()
+
+
+def test_evaluate_on_a_full_disk_exits_1_and_leaves_no_partial(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setattr(output_files, "_write_all", _disk_fills_after(10))
+    code = cli("evaluate", "--out", tmp_path / "out", *EVALUATE)
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "results.csv: no space left on device" in err and "Traceback" not in err
+    assert entries(tmp_path / "out") == {"campaign.lock"}  # no results.csv.tmp, no partial
+
+
 @pytest.fixture
 def full_tmpfs(tmp_path: Path) -> Iterator[Path]:
     """A 64 KiB tmpfs, filled up, where the test may mount one (root on Linux); else skip."""

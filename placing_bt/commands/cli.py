@@ -31,7 +31,7 @@ from placing_bt import backends, faults, inputs  # noqa: E402
 from placing_bt.commands import evaluation, inject, train  # noqa: E402
 from placing_bt.commands.evaluation import compare  # noqa: E402
 from placing_bt.diagnostics import BadInput  # noqa: E402
-from placing_bt.output_files import write_atomically  # noqa: E402
+from placing_bt.output_files import no_space, write_atomically  # noqa: E402
 
 EXIT_SUCCESS, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -228,6 +228,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args.func(args)
     except KeyboardInterrupt:  # outside a run (argument parsing, another command)
         print("placing-bt: interrupted", file=sys.stderr)
+        return EXIT_FAILURE
+    except OSError as error:  # any command's output on a full disk; its partials are gone
+        if not no_space(error):
+            raise
+        print(f"placing-bt: {error}", file=sys.stderr)
         return EXIT_FAILURE
     finally:
         interrupts.uninstall()

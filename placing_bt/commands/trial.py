@@ -180,6 +180,7 @@ def _finish(spec: TrialSpec, result: RunResult, *, loaded: LoadedTree | None,
         if connection is not None:  # the backend's sensor profile, if it names one
             result.sensor = getattr(connection.scene, "sensor", None)
         if spec.record and result.recording_error is None:
+            result.recording = str(spec.record)
             try:
                 if recorder is None:
                     connection = connection or backend(spec.robot).connect(seed=spec.seed or 0)
@@ -187,10 +188,10 @@ def _finish(spec: TrialSpec, result: RunResult, *, loaded: LoadedTree | None,
                                         scene=connection.scene,
                                         tree_root=loaded.root if loaded else _placeholder(spec))
                 recorder.close(result)
-                result.recording = str(spec.record)
             except OSError as error:  # the recording is lost, the result is not
                 result.recording_error = _recording_problem(spec, error)
         if result.recording_error is not None:
+            result.recording = None
             result.failures.append(result.recording_error)
             if recorder is not None:
                 recorder.discard()  # its hidden partial goes too
