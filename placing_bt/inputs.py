@@ -181,7 +181,7 @@ def check_output_folder(option: str, value: str | Path, *, writes: Iterable[str]
     """A folder a command writes into: absent (it is created) or a writable directory.
 
     ``writes``: the names the command writes in it; none may be one of ``inputs`` or of the
-    shipped data, directly or through a symlink.
+    shipped data, directly or through a symlink, and none may be a symlink at all.
     """
     folder = Path(value)
     if str(value) == "":
@@ -197,6 +197,10 @@ def check_output_folder(option: str, value: str | Path, *, writes: Iterable[str]
         if overwritten is not None:
             raise InputError(f"{option} {value}: its {name} would overwrite {overwritten}, an "
                              "input of this command; choose another folder")
+        if (folder / name).is_symlink():  # appended to or locked, a link's target would suffer
+            raise InputError(f"{option} {value}: its {name} is a symbolic link (to "
+                             f"{os.readlink(folder / name)}); the command writes that file "
+                             "itself: remove the link")
     return folder
 
 

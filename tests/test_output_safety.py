@@ -171,7 +171,34 @@ def test_a_symlink_at_the_campaign_lock_is_refused_and_its_target_kept(
                "--out", out)
     err = capsys.readouterr().err
     assert code == 2, err
-    assert "campaign.lock: is a symbolic link" in err and "Traceback" not in err
+    assert "campaign.lock is a symbolic link" in err and "Traceback" not in err
+    assert victim.read_text() == "keep me\n"
+
+
+@pytest.mark.parametrize("name", ["campaign.lock", "workers.log", "results.csv"])
+def test_a_symlink_at_a_name_evaluate_writes_is_refused(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str) -> None:
+    victim = tmp_path / "precious.txt"
+    victim.write_text("keep me\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / name).symlink_to(victim)
+    code = cli("evaluate", "--out", out, *EVALUATE)
+    err = capsys.readouterr().err
+    assert code == 2 and f"its {name} is a symbolic link" in err, err
+    assert victim.read_text() == "keep me\n"
+
+
+def test_the_lock_itself_does_not_follow_a_symlink(tmp_path: Path) -> None:
+    from placing_bt.commands.evaluation.campaign import folder_lock
+    from placing_bt.commands.evaluation.protocol import CampaignError
+
+    victim = tmp_path / "precious.txt"
+    victim.write_text("keep me\n")
+    (tmp_path / "campaign.lock").symlink_to(victim)
+    with pytest.raises(CampaignError, match="campaign.lock: is a symbolic link"):
+        with folder_lock(tmp_path):
+            pass
     assert victim.read_text() == "keep me\n"
 
 

@@ -37,7 +37,8 @@ def _init_worker(log_path: str | None, uses_torch: bool) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if log_path is not None:
         # PyBullet prints on every connect straight to fd 1/2; keep it out of the progress bar.
-        log = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+        # never through a link (checked before the campaign; this is defence in depth)
+        log = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND | os.O_NOFOLLOW, 0o644)
         os.dup2(log, 1)
         os.dup2(log, 2)
         os.close(log)
