@@ -369,6 +369,20 @@ def test_a_trial_writes_nothing_outside_its_outputs_and_the_cache(tmp_path: Path
     assert cache.stat().st_mode & 0o777 == 0o700
 
 
+def test_inject_without_out_writes_nothing_to_the_temp_folder(tmp_path: Path) -> None:
+    temp, cache = tmp_path / "tmp", tmp_path / "cache"
+    temp.mkdir()
+    env = {**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1", "TMPDIR": str(temp),
+           "PLACING_BT_CACHE": str(cache)}
+    done = subprocess.run([sys.executable, "-m", "placing_bt.commands.cli", "inject",
+                           str(REPO / "trees" / "place_with_recovery.xml"), str(PLAN), "--quiet"],
+                          env=env, capture_output=True, text=True, check=False, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "PASS" in done.stdout
+    assert entries(temp) == set()
+    assert not [p for p in cache.iterdir() if p.name.startswith("inject-")]  # scratch removed
+
+
 def test_a_trial_runs_with_a_temp_folder_nothing_can_be_written_to(tmp_path: Path) -> None:
     unusable = tmp_path / "not-a-folder"
     unusable.write_text("TMPDIR names a file: nothing can be created under it\n")

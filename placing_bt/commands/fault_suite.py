@@ -16,6 +16,7 @@ from placing_bt.faults.errors import PlanError, PlanProblem
 from placing_bt.faults.injector import Injector
 from placing_bt.faults.plan import Plan
 from placing_bt.faults.reader import load_plan
+from placing_bt.output_files import cache_dir
 
 REPO = Path(__file__).resolve().parents[2]
 SUITE = REPO / "tests" / "faults"
@@ -33,7 +34,9 @@ def run_plan(plan: Plan, *, tree: Path | None = None, out_dir: Path | None = Non
     if tree is None:
         raise PlanError([PlanProblem(str(plan.path), 1, "the plan names no tree: give one "
                                      "on the command line or tree = ... in [plan]")])
-    with tempfile.TemporaryDirectory(prefix="placing-bt-inject-") as scratch:
+    # Without --out, the result and recording the checks read live in the per-user cache
+    # (0700), not in the shared temp folder, and go when the plan is done.
+    with tempfile.TemporaryDirectory(prefix="inject-", dir=cache_dir()) as scratch:
         out = Path(out_dir) if out_dir else Path(scratch)
         out.mkdir(parents=True, exist_ok=True)
         # The reader checked the name is a plain file name; inside() checks it again.
