@@ -32,6 +32,7 @@ from placing_bt import backends, faults, inputs  # noqa: E402
 from placing_bt.commands import evaluation, inject, train  # noqa: E402
 from placing_bt.commands.evaluation import compare  # noqa: E402
 from placing_bt.diagnostics import BadInput  # noqa: E402
+from placing_bt.output_files import no_space, write_atomically  # noqa: E402
 
 EXIT_SUCCESS, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -61,13 +62,15 @@ def parse_sets(items: Sequence[str]) -> tuple[dict[str, str], dict[str, dict[str
 def cmd_run(args: argparse.Namespace) -> int:
     import py_trees
 
-    from placing_bt.commands.trial import TrialSpec, interrupted_trial, run_trial
+    from placing_bt.commands.trial import TrialSpec, interrupted_trial, run_trial, trial_inputs
 
     spec: TrialSpec | None = None
     try:
         ports, nodes = parse_sets(args.set)
+        read = trial_inputs(args.tree, tree_path=tuple(args.tree_path), ports=ports,
+                            nodes=nodes)
         inputs.check_outputs({"--record": args.record, "--json": args.json},
-                             inputs=[args.tree, args.faults])
+                             inputs=[*read, args.faults])
         _configure_backend(args.robot, args.robot_config)
         spec = TrialSpec(tree=args.tree, ports=ports, nodes=nodes, seed=args.seed,
                          record=Path(args.record) if args.record else None,
@@ -91,7 +94,14 @@ def cmd_run(args: argparse.Namespace) -> int:
                 print(py_trees.display.unicode_tree(trial.tree.root, show_status=True))
             print(_summary(result))
         if args.json:
-            result.write(args.json)
+            try:
+                result.write(args.json)
+            except OSError as error:  # NoSpaceError names the file and says "no space left"
+                print(f"placing-bt: --json: {error}", file=sys.stderr)
+                return EXIT_FAILURE
+    if result.recording_error:
+        print(f"placing-bt: {result.recording_error}", file=sys.stderr)
+        return EXIT_FAILURE
     return EXIT_SUCCESS if result.success else EXIT_FAILURE
 
 
@@ -132,15 +142,16 @@ def cmd_nodes(args: argparse.Namespace) -> int:
         print(f"placing-bt: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if args.groot:
-        from placing_bt.trees import TreeError, load_tree
+        from placing_bt.trees import TreeError, load_tree, tree_inputs
 
         try:
-            inputs.check_outputs({"--groot": args.groot}, inputs=list(args.trees))
+            read = [file for path in args.trees for file in tree_inputs(path)]
+            inputs.check_outputs({"--groot": args.groot}, inputs=read)
             trees = [load_tree(path, palette=palette) for path in args.trees]
         except (inputs.InputError, TreeError, OSError) as error:
             print(f"placing-bt: {error}", file=sys.stderr)
             return EXIT_BAD_INPUT
-        interrupts.write_text_atomically(Path(args.groot), groot_model_xml(palette, trees))
+        write_atomically(Path(args.groot), groot_model_xml(palette, trees))
         print(f"wrote {args.groot}")
         return EXIT_SUCCESS
     if args.trees:
@@ -245,6 +256,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args.func(args)
     except KeyboardInterrupt:  # outside a run (argument parsing, another command)
         print("placing-bt: interrupted", file=sys.stderr)
+        return EXIT_FAILURE
+    except OSError as error:  # any command's output on a full disk; its partials are gone
+        if not no_space(error):
+            raise
+        print(f"placing-bt: {error}", file=sys.stderr)
         return EXIT_FAILURE
     finally:
         interrupts.uninstall()

@@ -20,8 +20,9 @@ import py_trees
 from placing_bt import backends, blackboard, interrupts
 from placing_bt.diagnostics import BadInput
 from placing_bt.estimation import EstimatorError, default_weights
+from placing_bt.output_files import no_space
 from placing_bt.runner import Runner, RunResult
-from placing_bt.trees import LoadedTree, TreeError, load_tree
+from placing_bt.trees import LoadedTree, TreeError, load_tree, tree_inputs
 
 
 @dataclass
@@ -49,6 +50,18 @@ here (``runner.use_robot`` puts a proxy in front of the robot)."""
 class Trial:
     result: RunResult
     tree: LoadedTree | None  # None when interrupted before the tree was built
+
+
+def trial_inputs(tree: Path, *, tree_path: tuple[Path, ...] = (),
+                 ports: Mapping[str, str] | None = None,
+                 nodes: Mapping[str, Mapping[str, str]] | None = None) -> list[Path]:
+    """The files a trial of ``tree`` reads, besides the shipped data: the tree, its includes,
+    and the weights files named in it or by the ``--set`` values ``ports`` / ``nodes``."""
+    files = tree_inputs(tree, search_path=tree_path)
+    named = [(ports or {}).get("weights"),
+             *(node_ports.get("weights") for node_ports in (nodes or {}).values())]
+    return files + [Path(value) for value in named
+                    if value and value != "shipped" and not value.startswith("{")]
 
 
 def backend(name: str = backends.DEFAULT) -> backends.Backend:
@@ -106,6 +119,7 @@ def run_trial(spec: TrialSpec, *, hooks: list[Hook] | None = None) -> Trial:
     runner: Runner | None = None
     recorder: Recorder | None = None
     result: RunResult | None = None
+    recording_error: str | None = None
     try:
         loaded = load(spec)
         source = backend(spec.robot)
@@ -117,9 +131,13 @@ def run_trial(spec: TrialSpec, *, hooks: list[Hook] | None = None) -> Trial:
             if spec.record:
                 # Each tick it samples the robot the runner hands it: what the nodes talk to
                 # (a fault proxy, if a hook puts one in front of the backend's robot).
-                recorder = Recorder(Path(spec.record), robot=connection.robot,
-                                    scene=connection.scene, tree_root=loaded.root)
-                runner.observe(recorder)
+                try:
+                    recorder = Recorder(Path(spec.record), robot=connection.robot,
+                                        scene=connection.scene, tree_root=loaded.root)
+                except OSError as error:  # the run goes on; its result says why
+                    recording_error = _recording_problem(spec, error)
+                else:
+                    runner.observe(recorder)
         for hook in hooks or []:
             hook(loaded, connection.robot, runner)
         try:
@@ -146,6 +164,7 @@ def run_trial(spec: TrialSpec, *, hooks: list[Hook] | None = None) -> Trial:
         if runner is not None:
             runner.halt_quietly()
         result = interrupted_result(spec, runner, time.perf_counter() - started)
+    result.recording_error = recording_error
     return _finish(spec, result, loaded=loaded, connection=connection, recorder=recorder)
 
 
@@ -164,17 +183,30 @@ def _finish(spec: TrialSpec, result: RunResult, *, loaded: LoadedTree | None,
     with interrupts.deferred():  # the files are written whatever arrives now
         if connection is not None:  # the backend's sensor profile, if it names one
             result.sensor = getattr(connection.scene, "sensor", None)
-        if spec.record:
+        if spec.record and result.recording_error is None:
             result.recording = str(spec.record)
-            if recorder is None:
-                connection = connection or backend(spec.robot).connect(seed=spec.seed or 0)
-                recorder = Recorder(Path(spec.record), robot=connection.robot,
-                                    scene=connection.scene,
-                                    tree_root=loaded.root if loaded else _placeholder(spec))
-            recorder.close(result)
+            try:
+                if recorder is None:
+                    connection = connection or backend(spec.robot).connect(seed=spec.seed or 0)
+                    recorder = Recorder(Path(spec.record), robot=connection.robot,
+                                        scene=connection.scene,
+                                        tree_root=loaded.root if loaded else _placeholder(spec))
+                recorder.close(result)
+            except OSError as error:  # the recording is lost, the result is not
+                result.recording_error = _recording_problem(spec, error)
+        if result.recording_error is not None:
+            result.recording = None
+            result.failures.append(result.recording_error)
+            if recorder is not None:
+                recorder.discard()  # its hidden partial goes too
         if connection is not None:
             connection.close()
     return Trial(result=result, tree=loaded)
+
+
+def _recording_problem(spec: TrialSpec, error: OSError) -> str:
+    reason = "no space left on device" if no_space(error) else (error.strerror or str(error))
+    return f"--record {spec.record}: not written: {reason}"
 
 
 def interrupted_result(spec: TrialSpec, runner: Runner | None, wall: float) -> RunResult:

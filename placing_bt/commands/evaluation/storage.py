@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
-import os
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
@@ -18,6 +18,7 @@ from placing_bt.commands.evaluation.protocol import (
     TrialKey,
 )
 from placing_bt.estimation import DEFAULT_SENSOR
+from placing_bt.output_files import NoSpaceError, no_space, write_atomically
 
 COLUMNS: tuple[str, ...] = ("object", "method", "arm_pose", "in_hand_deg", "repeat", "seed",
                             "success", "angular_error_rad", "failure_reason", "sim_time_s",
@@ -82,24 +83,30 @@ def _refuse_a_second_row(path: Path, row: Row, lines: dict[RowKey, int], *, line
 
 def write_rows(path: Path, rows: Iterable[Row]) -> None:
     """Atomically replace ``path`` with ``rows`` (the canonical file)."""
-    tmp = path.with_suffix(".csv.tmp")
-    with tmp.open("w", newline="", encoding="utf-8") as handle:
-        writer = csv.DictWriter(handle, fieldnames=COLUMNS, lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(tmp, path)
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, fieldnames=COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    write_atomically(path, text.getvalue())  # a full disk leaves no partial behind
 
 
 class RowAppender:
     """Appends one row per finished trial and flushes it, so a kill loses at most that row."""
 
     def __init__(self, path: Path) -> None:
+        self._path = path
         self._handle: TextIO = path.open("a", newline="", encoding="utf-8")
         self._writer = csv.DictWriter(self._handle, fieldnames=COLUMNS, lineterminator="\n")
 
     def append(self, row: Row) -> None:
-        self._writer.writerow(row)
-        self._handle.flush()
+        try:
+            self._writer.writerow(row)
+            self._handle.flush()
+        except OSError as error:  # a torn last line is dropped by the next read_rows
+            if no_space(error):
+                raise NoSpaceError(error.errno, f"{self._path}: no space left on device") \
+                    from None
+            raise
 
     def close(self) -> None:
         self._handle.close()
