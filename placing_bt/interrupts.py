@@ -19,7 +19,6 @@ import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
-from pathlib import Path
 from types import FrameType
 
 
@@ -106,22 +105,3 @@ def interrupted() -> bool:
     """Whether an interrupt was raised (or is pending) since ``install()``: once it is true,
     a command starts no further unit of work."""
     return _State.raised or _State.pending is not None
-
-
-def partial_path(target: Path) -> Path:
-    """Where a file is written before it is complete: beside ``target``, hidden, per process.
-
-    ``os.replace(partial, target)`` then moves it into place atomically, so a killed process
-    leaves at most a ``.name.partial-PID`` file, never a truncated file under ``target``.
-    """
-    return target.with_name(f".{target.name}.partial-{os.getpid()}")
-
-
-def write_text_atomically(target: Path, text: str) -> None:
-    partial = partial_path(target)
-    with deferred():
-        try:
-            partial.write_text(text)
-            os.replace(partial, target)
-        finally:
-            partial.unlink(missing_ok=True)
