@@ -1,4 +1,4 @@
-"""Fault injection against the real world: every plan in tests/faults/, bad plans, the CLI.
+"""Fault injection against the real world: every plan of the shipped suite, bad plans, the CLI.
 
 Each plan of the suite runs once per session (``outcome_of`` caches it) and is asserted by
 its own parametrized test; the suite-wide tests (phases, safe failure, coverage of
@@ -22,7 +22,7 @@ from placing_bt.commands import fault_suite
 from placing_bt.commands.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-SUITE = ROOT / "tests" / "faults"
+SUITE = ROOT / "faults"
 PLANS = sorted(SUITE.glob("*.toml"))
 TREES = ROOT / "trees"
 PLAIN = TREES / "place_cylinder.xml"
@@ -53,7 +53,7 @@ def test_plan_holds(path: Path) -> None:
 
 def test_the_suite_has_the_readmes_40_plans_covering_every_phase() -> None:
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    promised = re.search(r"The (\d+) plans in `tests/faults/`", readme)
+    promised = re.search(r"The (\d+) plans in `(?:tests/)?faults/`", readme)
     assert promised is not None, "the README states how many plans the suite has"
     assert len(PLANS) == int(promised.group(1)) == 40
     struck = {phase for path in PLANS for phase in outcome_of(path).fault_phases}

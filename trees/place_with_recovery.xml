@@ -1,8 +1,8 @@
 <?xml version="1.0"?>
 <!-- One placing trial with the recovering skill (lib/place_safe.xml): a person hands over the
-     object, PlaceSafe runs, ground truth judges it. The fault suite (tests/faults/) runs here.
+     object, PlaceSafe runs, ground truth judges it. The fault suite (faults/) runs here.
        placing-bt run trees/place_with_recovery.xml with set method=pca and set in_hand_deg=30
-       placing-bt inject trees/place_with_recovery.xml tests/faults/descent_table_removed.toml -->
+       placing-bt inject trees/place_with_recovery.xml faults/descent_table_removed.toml -->
 <root BTCPP_format="4" main_tree_to_execute="PlaceWithRecovery">
   <include path="lib/place_safe.xml"/>
 

@@ -29,7 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[2]
+from placing_bt import shipped
+
+TREES = shipped.folder("trees")
 
 
 def _world(obj: str = "cylinder", **config_changes: object):
@@ -147,7 +149,7 @@ def bench_episode(pairs: int = 3) -> None:
 
     from placing_bt.commands.trial import TrialSpec, run_trial
 
-    tree = REPO / "trees" / "place_cylinder.xml"
+    tree = TREES / "place_cylinder.xml"
 
     def episode(folder: Path, record: bool) -> tuple[dict, int]:
         # What `placing-bt run TREE --set in_hand_deg=30 --json r.json [--record run.rrd]` does.
@@ -242,7 +244,9 @@ def _loader_of_revision(revision: str):
     import subprocess
 
     def git(*args: str) -> str:
-        return subprocess.run(["git", "-C", str(REPO), *args], check=True, capture_output=True,
+        # The checkout the shipped trees come from (--against needs a source checkout).
+        return subprocess.run(["git", "-C", str(shipped.checkout() or TREES), *args], check=True,
+                              capture_output=True,
                               text=True).stdout
 
     folder = Path(tempfile.mkdtemp(prefix="placing_bt_loader_"))
@@ -302,7 +306,7 @@ def bench_tree_scripting(loads: int = 150) -> None:
     of each counts (the machine's load only ever adds time)."""
     from placing_bt import blackboard, trees
 
-    path = REPO / "trees" / "lib" / "place_safe.xml"
+    path = TREES / "lib" / "place_safe.xml"
     palette = trees._merged_palette(trees.default_palette())
 
     class WithoutScripting(trees._Loader):

@@ -3,6 +3,7 @@
     placing-bt run TREE [--tree ID] [--set PORT=VALUE | NODE.PORT=VALUE ...] [--seed S]
                         [--record FILE.rrd] [--json FILE] [--max-sim-time S] [--robot NAME]
     placing-bt nodes [--groot FILE [TREE ...]] [--robot NAME]
+    placing-bt trees                  the shipped trees: TREE may be one of their names
     placing-bt bench world|episode|trees|campaign [--against REV]
     placing-bt collect --objects cylinder,cuboid --samples-per-object 800 --seed S --out DIR
     placing-bt calibrate [--sensor realistic|ideal] [--grasps N]
@@ -27,7 +28,7 @@ import argparse  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from placing_bt import backends, faults, inputs  # noqa: E402
+from placing_bt import backends, faults, inputs, shipped  # noqa: E402
 from placing_bt.commands import evaluation, inject, train  # noqa: E402
 from placing_bt.commands.evaluation import compare  # noqa: E402
 from placing_bt.diagnostics import BadInput  # noqa: E402
@@ -135,6 +136,25 @@ def cmd_nodes(args: argparse.Namespace) -> int:
     return EXIT_SUCCESS
 
 
+def cmd_trees(args: argparse.Namespace) -> int:
+    """The shipped trees: a name runs as ``placing-bt run NAME`` unless a file of that name is
+    in the working folder."""
+    found = shipped.trees()
+    width = max(len(name) for name in found)
+    for name, path in found.items():
+        print(f"{name:<{width}}  {shipped.shown(path)}")
+    return EXIT_SUCCESS
+
+
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("placing-bt")
+    except metadata.PackageNotFoundError:  # a checkout on the path, not installed
+        return "(not installed)"
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from placing_bt.commands import bench
 
@@ -149,9 +169,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="placing-bt", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"placing-bt {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a tree file against the simulated TIAGo")
-    run.add_argument("tree", type=Path)
+    run.add_argument("tree", type=shipped.tree_argument,
+                     help="tree file, or the name of a shipped tree (placing-bt trees)")
     run.add_argument("--tree", dest="tree_id", metavar="ID", default=None,
                      help="the <BehaviorTree ID> to run (default: main_tree_to_execute, or "
                           "the file's only tree)")
@@ -172,10 +194,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(func=cmd_run)
     nodes = sub.add_parser("nodes", help="list the node palette with ports and types")
     nodes.add_argument("--groot", metavar="FILE", help="write a Groot2 <TreeNodesModel> file")
-    nodes.add_argument("trees", nargs="*", type=Path, metavar="TREE",
+    nodes.add_argument("trees", nargs="*", type=shipped.tree_argument, metavar="TREE",
                        help="with --groot: also write the SubTree models of these tree files")
     backends.add_robot_option(nodes)
     nodes.set_defaults(func=cmd_nodes)
+    listing = sub.add_parser("trees", help="list the shipped trees, which run by name")
+    listing.set_defaults(func=cmd_trees)
     bench = sub.add_parser("bench", help="benchmarks, as ratios against a same-run baseline")
     bench.add_argument("what", choices=("world", "episode", "trees", "campaign"))
     bench.add_argument("--seconds", type=float, default=10.0,

@@ -1,4 +1,4 @@
-"""Running one plan end to end (``run_plan``) and the fault suite (``tests/faults/``)."""
+"""Running one plan end to end (``run_plan``) and the shipped fault suite (``faults/``)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from placing_bt import inputs
+from placing_bt import inputs, shipped
 from placing_bt.backends import DEFAULT as DEFAULT_ROBOT
 from placing_bt.diagnostics import BadInput, describe_exception
 from placing_bt.faults.checks import Outcome, check_expectation, check_safety
@@ -17,8 +17,7 @@ from placing_bt.faults.injector import Injector
 from placing_bt.faults.plan import Plan
 from placing_bt.faults.reader import load_plan
 
-REPO = Path(__file__).resolve().parents[2]
-SUITE = REPO / "tests" / "faults"
+SUITE = shipped.folder("faults")
 
 
 def run_plan(plan: Plan, *, tree: Path | None = None, out_dir: Path | None = None,

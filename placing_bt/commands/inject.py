@@ -8,12 +8,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from placing_bt import inputs
+from placing_bt import inputs, shipped
 from placing_bt.backends import add_robot_option
 from placing_bt.commands.fault_suite import SUITE, run_plan, run_suite, suite_plans
 from placing_bt.diagnostics import BadInput
 from placing_bt.faults.checks import Outcome
-from placing_bt.faults.node_coverage import _shown, coverage, coverage_json, coverage_text
+from placing_bt.faults.node_coverage import coverage, coverage_json, coverage_text
 from placing_bt.faults.reader import load_plan
 from placing_bt.interrupts import write_text_atomically
 
@@ -23,13 +23,15 @@ def add_subcommand(sub: Any) -> None:
     parser = sub.add_parser("inject", help="run a tree with a fault plan and check the outcome",
                             description=_INJECT_HELP,
                             formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("tree", nargs="?", type=Path,
-                        help="tree file (with --coverage: the tree file to report on)")
+    parser.add_argument("tree", nargs="?", type=shipped.tree_argument,
+                        help="tree file or shipped tree name (with --coverage: the tree file "
+                             "to report on)")
     parser.add_argument("plan", nargs="?", type=Path, help="fault plan (TOML)")
     parser.add_argument("--coverage", action="store_true",
                         help="run the fault suite and report node coverage")
     parser.add_argument("--suite", action="append", type=Path, default=None, metavar="PATH",
-                        help=f"plan directory or file for --coverage (default {_shown(SUITE)})")
+                        help="plan directory or file for --coverage (default the shipped "
+                             f"{shipped.shown(SUITE)})")
     parser.add_argument("--out", type=Path, help="keep the JSON results and recordings here")
     parser.add_argument("--json", metavar="FILE", help="write the report as JSON")
     parser.add_argument("--quiet", action="store_true", help="only the verdict")

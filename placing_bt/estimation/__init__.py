@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from placing_bt import shipped
 from placing_bt.diagnostics import closest
 from placing_bt.estimation.interface import (
     Estimate,
@@ -25,8 +26,7 @@ __all__ = ["METHODS", "Estimate", "Estimator", "EstimatorError", "default_weight
 METHODS: tuple[str, ...] = ("oracle", "pca", "hough", "hough-strip", "structure-tensor",
                             "placenet-tactile", "placenet-tactile-ft", "placenet-ft")
 _PLACENET_PREFIX = "placenet-"
-REPO_ROOT = Path(__file__).resolve().parents[2]
-MODELS_DIR = REPO_ROOT / "models"
+MODELS_DIR = shipped.folder("models")
 
 
 def _check_method(method: str) -> str:
@@ -43,8 +43,9 @@ DEFAULT_SENSOR = "realistic"  # the simulated pads the weights in models/ were t
 
 
 def default_weights(method: str, *, sensor: str = DEFAULT_SENSOR) -> Path:
-    """Where a placenet-* method's weights live by default: <repo>/models/placenet-<modality>.pt
-    for the default sensor profile, <repo>/models/<sensor>/placenet-<modality>.pt otherwise."""
+    """Where a placenet-* method's weights live by default: the shipped
+    models/placenet-<modality>.pt for the default sensor profile,
+    models/<sensor>/placenet-<modality>.pt otherwise."""
     if not _check_method(method).startswith(_PLACENET_PREFIX):
         raise EstimatorError(f"method {method!r} has no weights (only placenet-* methods do)")
     if sensor == DEFAULT_SENSOR:

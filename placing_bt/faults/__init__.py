@@ -4,7 +4,7 @@ A fault plan is a TOML file (format: docs/FAULTS.md), read with ``tomllib`` and 
 evaluated: it names targets by node-path glob, a trigger, an injection, and the expected outcome.
 ``placing-bt run TREE --faults PLAN`` runs a tree with a plan's faults;
 ``placing-bt inject TREE PLAN`` runs it and checks the expectation (exit 0 held, 1 not held,
-2 bad input); ``placing-bt inject --coverage`` runs the whole suite (``tests/faults/``) and
+2 bad input); ``placing-bt inject --coverage`` runs the whole suite (``faults/``) and
 reports which nodes it drove to SUCCESS, FAILURE and halted. Every problem in a plan is
 reported as ``file:line: message`` (tomllib's own line for syntax errors; for a semantic error
 the line of the offending table or key, found by scanning the text).

@@ -7,10 +7,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from placing_bt import shipped
 from placing_bt.faults.checks import Outcome
-
-# Tree files are shown relative to the working folder or, failing that, to this checkout.
-REPO = Path(__file__).resolve().parents[2]
 
 
 @dataclass
@@ -54,13 +52,12 @@ def coverage(outcomes: Iterable[Outcome], *, only: Path | None = None
 
 
 def _shown(file: str) -> str:
+    """A tree file relative to the working folder or, failing that, as a shipped file."""
     path = Path(file).resolve()
-    for base in (Path.cwd(), REPO):
-        try:
-            return str(path.relative_to(base))
-        except ValueError:
-            continue
-    return str(path)
+    try:
+        return str(path.relative_to(Path.cwd()))
+    except ValueError:
+        return shipped.shown(path)
 
 
 def coverage_summary(nodes: Mapping[str, CoverageNode]) -> dict[str, Any]:

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import functools
 import re
-from pathlib import Path
 from typing import Any
 
 import py_trees
 from lxml import etree
 
+from placing_bt import shipped
 from placing_bt.ports import (
     Direction,
     Port,
@@ -62,7 +62,7 @@ _ROOT_KEY = re.compile(r"^\{@([A-Za-z_][A-Za-z0-9_]*)\}$")
 
 
 TREE_FILE_MAX_BYTES = 4 * 1024 * 1024  # a 16,000-node tree is ~0.5 MB; the shipped ones < 10 kB
-SHIPPED_TREES = Path(__file__).resolve().parents[2] / "trees"  # the project's own library
+SHIPPED_TREES = shipped.folder("trees")  # the project's own library
 
 
 # --- helpers ---------------------------------------------------------------------------------

@@ -5,13 +5,12 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
+from placing_bt import shipped
 from placing_bt.estimation import DEFAULT_SENSOR
 
-REPO = Path(__file__).resolve().parents[3]
-TREE = REPO / "trees" / "place_object.xml"
-TREE_FILES = (TREE, REPO / "trees" / "lib" / "place.xml")
+TREE = shipped.folder("trees") / "place_object.xml"
+TREE_FILES = (TREE, shipped.folder("trees") / "lib" / "place.xml")
 
 DEFAULT_ARM_POSES = 5
 DEFAULT_IN_HAND_DEG: tuple[float, ...] = (-40.0, -15.0, 15.0, 40.0)

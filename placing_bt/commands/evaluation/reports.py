@@ -10,8 +10,9 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from placing_bt import shipped
 from placing_bt.commands.evaluation.plots import write_plots
-from placing_bt.commands.evaluation.protocol import REPO, TREE, CampaignConfig, Cell
+from placing_bt.commands.evaluation.protocol import TREE, CampaignConfig, Cell
 from placing_bt.commands.evaluation.stats import summarize
 from placing_bt.commands.evaluation.storage import Row
 from placing_bt.commands.evaluation.tables import render_comparison_table, render_table
@@ -30,7 +31,7 @@ def write_reports(*, out: Path, config: CampaignConfig, cells: Sequence[Cell],
                  "(docs/SENSOR_MODEL.md).\n")
         (out / f"table{number}.md").write_text(text)
     summary = {
-        "protocol": {**asdict(config), "tree": str(TREE.relative_to(REPO)),
+        "protocol": {**asdict(config), "tree": shipped.shown(TREE),
                      "arm_pose_indices": list(range(config.arm_poses)),
                      "trials_per_object_and_method": per_object, "trials": len(rows),
                      "success": "CheckPlacement: released at most 10 mm above the table, "
@@ -55,10 +56,14 @@ def _rounded_mean(values: Sequence[float]) -> float | None:
 
 
 def _git_revision() -> str | None:
+    """The checkout's revision; None from an installed wheel (or without git)."""
+    checkout = shipped.checkout()
+    if checkout is None:
+        return None
     try:
-        head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"],
+        head = subprocess.run(["git", "-C", str(checkout), "rev-parse", "--short", "HEAD"],
                               capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(REPO), "status", "--porcelain"],
+        dirty = subprocess.run(["git", "-C", str(checkout), "status", "--porcelain"],
                                capture_output=True, text=True, check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return None
