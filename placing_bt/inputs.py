@@ -10,7 +10,6 @@ loaders, which report file:line; the rules for every input are listed in docs/IN
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import re
 import stat
@@ -50,13 +49,6 @@ seed = ranged(int, SEED_RANGE)
 sim_seconds = ranged(float, Range(0.0, 3600.0, "s", low_open=True))
 workers = ranged(int, Range(1, 64, "processes"))
 count = ranged(int, Range(1, 10**6, ""))
-
-
-def finite_float(text: str) -> float:
-    value = _number(text, float, Range())
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return value
 
 
 def read_regular_file(path: Path, *, limit: int, what: str) -> bytes:

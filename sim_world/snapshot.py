@@ -1,12 +1,12 @@
 """``python -m sim_world.snapshot``: one settled grasp written to an .npz file.
 
     python -m sim_world.snapshot --object cylinder --in-hand-deg 20 --arm-pose 0 --seed 1 \
-        --out grasp.npz
+        [--sensor realistic|ideal] --out grasp.npz
 
 Arrays: tactile (2,16,16) float32 in [0,1], raw (2,16,16) uint16, wrench (6,),
 R_gripper_placing (3,3), R_world_gripper (3,3), placing_normal_world (3,), and meta (a JSON
-string: object, angle, arm pose, seed, image convention). Bad input exits with status 2 and a
-one-line message.
+string: object, angle, arm pose, seed, sensor profile, image convention). Bad input exits with
+status 2 and a one-line message.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from sim_world.objects import ObjectFileError, load_catalogue
+from sim_world.sensor_profiles import DEFAULT_PROFILE, PROFILES
 from sim_world.world import MAX_IN_HAND_DEG, HandoverError, HandoverSpec, SimWorld
 
 IMAGE_CONVENTION = (
@@ -57,7 +58,8 @@ def take_snapshot(world: SimWorld, spec: HandoverSpec, *, settle: float = 0.3) -
         R_world_gripper=world.gripper_pose().rotation,
         placing_normal_world=world.true_placing_normal_world(),
         meta={"object": spec.object, "in_hand_deg": spec.in_hand_deg, "arm_pose": pose_name,
-              "offset": spec.offset, "seed": spec.seed, "sim_time": world.time(),
+              "offset": spec.offset, "seed": spec.seed, "sensor": world.sensor,
+              "sim_time": world.time(),
               "image_convention": IMAGE_CONVENTION})
 
 
@@ -69,6 +71,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--offset", type=float, default=None, help="m along the approach axis")
     parser.add_argument("--arm-pose", default="0", help="pose name or index")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--sensor", default=DEFAULT_PROFILE,
+                        help=f"sensor-and-grasp profile: {', '.join(PROFILES)} "
+                             f"(default {DEFAULT_PROFILE}; docs/SENSOR_MODEL.md)")
     parser.add_argument("--objects-file", action="append", default=[])
     parser.add_argument("--out", required=True, type=Path)
     args = parser.parse_args(argv)
@@ -78,9 +83,13 @@ def main(argv: list[str] | None = None) -> int:
         if not abs(args.in_hand_deg) <= MAX_IN_HAND_DEG:
             raise HandoverError(f"--in-hand-deg {args.in_hand_deg} is outside "
                                 f"-{MAX_IN_HAND_DEG:.0f}..{MAX_IN_HAND_DEG:.0f}")
+        if args.sensor not in PROFILES:
+            raise HandoverError(f"--sensor {args.sensor!r} is not a sensor profile; "
+                                f"allowed: {', '.join(PROFILES)}")
         world = SimWorld(seed=args.seed, catalogue=catalogue)
         spec = HandoverSpec(object=args.object, in_hand_deg=args.in_hand_deg,
-                            offset=args.offset, arm_pose=args.arm_pose, seed=args.seed)
+                            offset=args.offset, arm_pose=args.arm_pose, seed=args.seed,
+                            sensor=args.sensor)
         snapshot = take_snapshot(world, spec)
     except (KeyError, HandoverError, ObjectFileError) as error:
         message = error.args[0] if isinstance(error, KeyError) else str(error)

@@ -20,7 +20,7 @@ def run(tmp_path: Path, *args: str) -> tuple[int, dict | None]:
 
 def test_oracle_placement_succeeds_and_reports(tmp_path: Path) -> None:
     code, result = run(tmp_path, str(TREES / "place_cuboid.xml"), "--set", "in_hand_deg=25",
-                       "--set", "arm_pose=1")
+                       "--set", "arm_pose=1", "--set", "method=oracle")
     assert code == 0, result
     assert result["status"] == "SUCCESS" and result["success"] is True
     assert result["failure_reason"] is None

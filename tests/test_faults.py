@@ -273,8 +273,8 @@ def test_coverage_refuses_two_plans_of_one_name_before_any_runs(
     original = SUITE / "plain_ik_no_solution.toml"
     copy = tmp_path / "other" / original.name  # a plan is named after its file's stem
     copy.parent.mkdir()
-    tree = (SUITE / "../../trees/place_cylinder.xml").resolve()
-    copy.write_text(original.read_text().replace('"../../trees/place_cylinder.xml"',
+    tree = (SUITE / "../trees/place_cylinder.xml").resolve()
+    copy.write_text(original.read_text().replace('"../trees/place_cylinder.xml"',
                                                  f'"{tree}"'))
     out = tmp_path / "out"
     code = main(["inject", "--coverage", "--suite", str(original), "--suite", str(copy),

@@ -44,7 +44,8 @@ def test_opening_in_the_air_is_a_drop_whatever_the_object_did(tmp_path: Path) ->
 
 
 def test_a_placement_releases_at_the_table(tmp_path: Path) -> None:
-    code, result = run(tmp_path, TREES / "place_cylinder.xml", "--set", "in_hand_deg=20")
+    code, result = run(tmp_path, TREES / "place_cylinder.xml", "--set", "in_hand_deg=20",
+                       "--set", "method=oracle")
     assert code == 0, result["failure_reason"]
     height = result["blackboard"]["/release_height_m"]
     assert -0.005 <= height <= 0.010

@@ -28,12 +28,28 @@ def test_snapshot_writes_a_settled_grasp(tmp_path: Path) -> None:
     meta = json.loads(str(data["meta"]))
     assert meta["object"] == "cylinder" and meta["seed"] == 3 and "fliplr" in meta[
         "image_convention"]
+    assert meta["sensor"] == "realistic"
+
+
+def test_snapshot_takes_the_sensor_profile(tmp_path: Path) -> None:
+    """The ideal pads are rigid and noiseless: another image of the same grasp."""
+    images = {}
+    for profile in ("realistic", "ideal"):
+        out = tmp_path / f"{profile}.npz"
+        assert main(["--object", "cuboid", "--in-hand-deg", "15", "--seed", "2",
+                     "--sensor", profile, "--out", str(out)]) == 0
+        data = np.load(out, allow_pickle=False)
+        assert json.loads(str(data["meta"]))["sensor"] == profile
+        images[profile] = data["tactile"]
+    assert not np.allclose(images["realistic"], images["ideal"], atol=1e-3)
 
 
 @pytest.mark.parametrize("args,message", [
     (["--object", "teapot"], "unknown object 'teapot'"),
     (["--object", "cuboid", "--in-hand-deg", "95"], "outside"),
     (["--object", "cuboid", "--arm-pose", "17"], "out of range"),
+    (["--object", "cuboid", "--sensor", "fancy"], "'fancy' is not a sensor profile; allowed: "
+                                                  "realistic, ideal"),
 ])
 def test_bad_requests_exit_non_zero_with_one_line(tmp_path: Path,
                                                   capsys: pytest.CaptureFixture[str],

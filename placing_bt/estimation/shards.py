@@ -47,10 +47,6 @@ def shard_ranges(count: int, shard_size: int) -> list[tuple[int, int]]:
     return [(lo, min(lo + shard_size, count)) for lo in range(0, count, shard_size)]
 
 
-def is_sharded(folder: Path) -> bool:
-    return (folder / SHARDS_FILE).is_file() and not (folder / META_FILE).exists()
-
-
 def prepare_shards(folder: Path, *, plan: Mapping[str, Any], shard_size: int, count: int,
                    meta: Mapping[str, Any]) -> set[int]:
     """Write (or check) the manifest; the indices of the shards already complete."""

@@ -172,20 +172,3 @@ def default_workers() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not Linux
         return os.cpu_count() or 1
-
-
-class Tally:
-    """Counts of one ``run``: what the progress bar and the summary report."""
-
-    def __init__(self) -> None:
-        self.finished = 0
-        self.retried = 0
-        self.abandoned = 0
-
-    def count(self, event: Event) -> None:
-        if isinstance(event, Finished):
-            self.finished += 1
-        elif isinstance(event, Retried):
-            self.retried += 1
-        else:
-            self.abandoned += 1
