@@ -207,3 +207,27 @@ def test_threshold_is_configurable() -> None:
     assert not PCAEstimator(threshold=0.2).estimate(frame, WRENCH, R_WG).valid
     with pytest.raises(ValueError):
         PCAEstimator(threshold=1.5)
+
+
+def test_pca_follows_the_pressure_not_the_taxel_count() -> None:
+    """The covariance is force-weighted: a firm thin band outweighs a faint wide one that
+    crosses it (unweighted, the faint one's taxels would pull the axis ~50 degrees off)."""
+    firm = render_band(angle_rad=-np.deg2rad(20.0), width=2, peak=0.8)
+    faint = render_band(angle_rad=-np.deg2rad(-50.0), width=3, peak=0.07)
+    frame = np.clip(firm + faint, 0.0, 1.0)
+    assert np.count_nonzero(merge_pads(faint) > 0.05) > np.count_nonzero(merge_pads(firm) > 0.05)
+    assert abs(in_hand_deg(PCAEstimator().estimate(frame, WRENCH, R_WG)) - 20.0) < 5.0
+
+
+def test_structure_tensor_ignores_what_lies_below_the_threshold() -> None:
+    """The image is soft-thresholded before differentiation: a striped pattern just under the
+    noise threshold, away from the contact, changes nothing (it would add strong gradients)."""
+    band = render_band(angle_rad=-np.deg2rad(25.0), width=3, peak=0.5, centre_rc=(7.5, 4.0))
+    stripes = np.zeros((16, 16))
+    stripes[::2, 12:] = 0.045  # under DEFAULT_THRESHOLD (0.05), on columns the band misses
+    assert merge_pads(band)[:, 12:].max() == 0.0
+    frame = band + np.stack((stripes, np.fliplr(stripes)))
+    clean = StructureTensorEstimator().estimate(band, WRENCH, R_WG)
+    striped = StructureTensorEstimator().estimate(frame, WRENCH, R_WG)
+    assert abs(in_hand_deg(clean) - 25.0) < 3.0
+    np.testing.assert_array_equal(striped.R_gripper_placing, clean.R_gripper_placing)

@@ -106,6 +106,20 @@ def test_tie_break_prefers_the_solution_nearest_to_current(ik: ReorientationIK) 
     assert chosen.joint_distance <= min(c.joint_distance for c in valid) + 1e-12
 
 
+@pytest.mark.parametrize("name", ["A", "D"])
+def test_each_candidates_joint_distance_is_from_the_current_pose(ik: ReorientationIK,
+                                                                 name: str) -> None:
+    """Measured from q_current, not from the seed a candidate started at: recomputed here from
+    the chosen configuration, which came from another seed than the current pose."""
+    q = POSES[name]
+    result = ik.solve(q, *corrected_target(ik, q, 45.0))
+    assert result.success and result.seed_name != "current"
+    chosen = next(c for c in result.candidates if c.seed == result.seed_name)
+    assert chosen.joint_distance == pytest.approx(float(np.linalg.norm(result.q[1:] - q[1:])),
+                                                  abs=1e-9)
+    assert chosen.joint_distance > 0.5
+
+
 def test_unreachable_target_fails_with_a_reason(ik: ReorientationIK) -> None:
     q = POSES["B"]
     p, R, _ = ik.forward(q)

@@ -93,3 +93,24 @@ def test_same_seed_same_images_and_outcome() -> None:
         world.close()
     np.testing.assert_array_equal(images[0][0], images[1][0])
     np.testing.assert_array_equal(images[0][1], images[1][1])
+
+
+def test_a_contact_carrying_force_is_table_contact_at_a_positive_distance() -> None:
+    """The table gives way by 0.1 mm under an object standing on it: for the next step the
+    contact points lie above the table (distance > 0) but still carry the object's weight."""
+    world = SimWorld(seed=0)
+    try:
+        world.put_on_table("cuboid", (0.55, 0.0))
+        world.advance(0.5)
+        (standing,) = world.object_states()
+        assert standing.on_table
+        world.move_table(-1e-4)
+        world.step()
+        (body,) = [kept.body for kept in world.kept_objects]
+        points = world.bullet.getContactPoints(body, world.table_id)
+        assert points and all(p[8] > 0.0 for p in points)  # no point touches...
+        assert sum(p[9] for p in points) > 0.5  # ...but they push, N
+        (pressing,) = world.object_states()
+        assert pressing.on_table
+    finally:
+        world.close()
