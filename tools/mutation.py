@@ -34,8 +34,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 WORK = REPO / ".mutation"
 # What the tests need next to the code (tree files, weights, data files, docs they read).
-COPIED = ("placing_bt", "sim_world", "tests", "trees", "models", "docs", "tools", "README.md",
-          "pyproject.toml")
+COPIED = ("placing_bt", "sim_world", "tests", "trees", "models", "faults", "docs", "tools",
+          "README.md", "pyproject.toml")
 IGNORED = shutil.ignore_patterns("__pycache__", "*.pyc", "mutants", ".mutation", "*.rrd")
 
 
@@ -51,7 +51,7 @@ class Group:
     what: str
     functions: tuple[tuple[str, tuple[str, ...]], ...]  # (file, ("name" | "Class.method", ...))
     tests: tuple[str, ...]
-    strict: bool = False  # the issue's target: no survivor at all
+    strict: bool = False  # no survivor allowed at all
 
     @property
     def files(self) -> list[str]:
@@ -103,6 +103,16 @@ GROUPS: tuple[Group, ...] = (
             ("reference_key", "convert_literal", "_convert", "_finite_float", "check_value",
              "type_name", "Port.required")),),
           ("tests/test_ports.py",)),
+    Group("ik-scoring", "how the IK scores each seed's candidate against the current pose",
+          (("placing_bt/kinematics.py", ("ReorientationIK._evaluate", "ReorientationIK._run_seeds",
+                                         "rotation_angle")),),
+          ("tests/test_kinematics.py",)),
+    Group("estimators", "the line-fitting estimators: contact, PCA, Hough, structure tensor",
+          (("placing_bt/estimation/classical.py",
+            ("merge_pads", "_find_contact", "_line_estimate", "PCAEstimator._fit",
+             "HoughEstimator._fit", "_mask_thickness", "_mean_line_angle",
+             "StructureTensorEstimator._fit")),),
+          ("tests/test_classical.py",)),
     Group("estimation", "the estimators' validity rules",
           (("placing_bt/estimation/interface.py",
             ("Estimate.__post_init__", "check_inputs", "_describe_bad_values",
@@ -121,7 +131,7 @@ def mutmut_section(group: Group) -> str:
         "[tool.mutmut]",
         f"source_paths = {array(['placing_bt', 'sim_world'])}",
         f"only_mutate = {array(group.files)}",
-        f"also_copy = {array(['trees', 'models', 'docs', 'tools', 'README.md'])}",
+        f"also_copy = {array(['trees', 'models', 'faults', 'docs', 'tools', 'README.md'])}",
         # -p no:cacheprovider: the mutants' runs must not write the project's pytest cache.
         f"pytest_add_cli_args = {array(['-p', 'no:warnings', '-p', 'no:cacheprovider', '-q'])}",
         f"pytest_add_cli_args_test_selection = {array(list(group.tests))}",
