@@ -11,6 +11,7 @@ the evaluation campaign) are the only ones allowed to name it.
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -84,3 +85,56 @@ def test_no_two_modules_import_each_other() -> None:
     mutual = sorted({tuple(sorted((a, b))) for a in edges for b in edges[a]
                      if a in edges[b] and not (a.startswith(b + ".") or b.startswith(a + "."))})
     assert [pair for pair in mutual if pair not in KNOWN_CYCLES] == []
+
+
+# --------------------------------------------------------------------------- the README's table
+LISTED_FILES = {"docs": "*.md", "tools": "*.py"}  # data folders whose every file is named
+
+
+def _layout_rows() -> dict[str, str]:
+    """The README's Layout table: {folder: its cell}."""
+    text = (ROOT / "README.md").read_text()
+    section = text.split("\n## Layout\n", 1)[1].split("\n## ", 1)[0]
+    rows = {}
+    for line in section.splitlines():
+        match = re.match(r"^\| `([\w/.-]+/)` \| (.*) \|$", line)
+        if match:
+            rows[match.group(1)] = match.group(2)
+    return rows
+
+
+def _named(cell: str, suffix: str) -> set[str]:
+    return {name for name in re.findall(r"`([^`]+)`", cell) if name.endswith(suffix)
+            and "/" not in name}
+
+
+def test_the_layout_table_has_a_row_for_every_package_and_names_its_modules() -> None:
+    rows = _layout_rows()
+    packages = sorted({path.parent for path in (ROOT / "placing_bt").rglob("__init__.py")}
+                      | {ROOT / "sim_world"})
+    for package in packages:
+        folder = f"{package.relative_to(ROOT).as_posix()}/"
+        assert folder in rows, f"README Layout: no row for {folder}"
+        modules = {path.name for path in package.glob("*.py") if path.name != "__init__.py"}
+        named = _named(rows[folder], ".py")
+        assert named == modules, (f"README Layout, row {folder}: missing "
+                                  f"{sorted(modules - named)}, gone {sorted(named - modules)}")
+
+
+def test_every_folder_of_the_layout_table_exists_and_its_files_are_named() -> None:
+    rows = _layout_rows()
+    for folder, cell in rows.items():
+        assert (ROOT / folder).is_dir(), f"README Layout names {folder}, which is gone"
+        for sub in re.findall(r"`([\w/]+/)`", cell):
+            if sub.startswith(folder):
+                assert (ROOT / sub).is_dir(), f"README Layout names {sub}, which is gone"
+    for folder, pattern in LISTED_FILES.items():
+        files = {path.name for path in (ROOT / folder).glob(pattern)}
+        named = _named(rows[f"{folder}/"], pattern[1:])
+        assert named == files, (f"README Layout, row {folder}/: missing "
+                                f"{sorted(files - named)}, gone {sorted(named - files)}")
+    data = {path.relative_to(ROOT).as_posix() + "/" for top in ("trees", "models", "faults")
+            for path in [ROOT / top, *(ROOT / top).rglob("*")] if path.is_dir()}
+    mentioned = set(rows) | {sub for cell in rows.values()
+                             for sub in re.findall(r"`([\w/]+/)`", cell)}
+    assert data <= mentioned, f"README Layout misses {sorted(data - mentioned)}"

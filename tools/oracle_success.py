@@ -1,4 +1,4 @@
-"""Oracle placing success over the issue's protocol: 2 objects x 5 arm poses x 4 angles.
+"""Oracle placing success over the paper's protocol: 2 objects x 5 arm poses x 4 angles.
 
     .venv/bin/python tools/oracle_success.py [--workers 2]
 
@@ -26,7 +26,8 @@ def trial(spec: tuple[str, int, float]) -> dict:
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "r.json"
         main(["run", str(TREE), "--set", f"object={name}", "--set", f"arm_pose={pose}",
-              "--set", f"in_hand_deg={angle}", "--quiet", "--json", str(out)])
+              "--set", f"in_hand_deg={angle}", "--set", "method=oracle", "--quiet", "--json",
+              str(out)])
         result = json.loads(out.read_text())
     return {"object": name, "pose": pose, "angle": angle, "success": result["success"],
             "reason": result["failure_reason"], "tilt": result["final_tilt_rad"]}
