@@ -49,7 +49,7 @@ def test_nodes_groot_writes_a_tree_nodes_model(tmp_path: Path,
     descend = {port.get("name"): port for port in nodes["DescendUntilContact"]}
     assert descend["threshold"].tag == "input_port"
     assert (descend["threshold"].get("type"), descend["threshold"].get("default")) == (
-        "double", "0.01")  # BT.CPP's type names (issue 14)
+        "double", "0.01")  # BT.CPP's type names
     assert descend["contact_time"].tag == "output_port"
 
 

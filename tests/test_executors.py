@@ -47,8 +47,8 @@ def ray_session() -> None:
 
 
 def on_ray(crash: CrashPlan | None = None, max_attempts: int = 3):
-    """A ``make`` for run_campaign / collect: 2 actors on the module's Ray session, made once
-    and reused by every call (the session has 2 CPUs: a second pair could not start)."""
+    """A ``make`` for run_campaign / collect: 2 actors on the module's local Ray, made once
+    and reused by every call (that Ray has 2 CPUs: a second pair could not start)."""
     def make(setup: WorkerSetup) -> RayExecutor:
         if not made:
             made.append(RayExecutor(workers=2, address=None, setup=setup, crash=crash,

@@ -1,6 +1,6 @@
 """Fault injection against the real world: every plan of the shipped suite, bad plans, the CLI.
 
-Each plan of the suite runs once per session (``outcome_of`` caches it) and is asserted by
+Each plan of the suite runs once per test run (``outcome_of`` caches it) and is asserted by
 its own parametrized test; the suite-wide tests (phases, safe failure, coverage of
 ``trees/lib/place.xml``) reuse those outcomes. The watch that judges safety is itself tested
 on faults that really drop the object (the plain skill) and on an exception that really
@@ -32,7 +32,7 @@ _OUTCOMES: dict[Path, faults.Outcome] = {}
 
 
 def outcome_of(path: Path) -> faults.Outcome:
-    """The plan's outcome, run once per session (the world is real: ~1 s per plan)."""
+    """The plan's outcome, run once per test run (the world is real: ~1 s per plan)."""
     if path not in _OUTCOMES:
         _OUTCOMES[path] = fault_suite.run_plan(faults.load_plan(path))
     return _OUTCOMES[path]

@@ -121,7 +121,7 @@ def test_realistic_profile_lands_in_the_real_ranges() -> None:
 
 
 def test_ideal_profile_is_outside_the_real_ranges() -> None:
-    """The idealised model is what the issue says: full-pad bands and too bright."""
+    """The idealised model lies outside the real ranges: full-pad bands, too bright."""
     grasps = [calibration.simulate_grasp(name="cuboid", index=0, seed=0, sensor="ideal",
                                          contact=False)]
     stats = calibration.statistics(grasps)
