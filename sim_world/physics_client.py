@@ -54,9 +54,9 @@ with silenced_output():
 class PhysicsClient(bullet_client.BulletClient):
     """A ``BulletClient`` whose bound Bullet functions are looked up once."""
 
-    def __init__(self, **options: Any) -> None:
+    def __init__(self, *args: Any, **options: Any) -> None:
         with silenced_output():  # the "argv[0]=" line of a new connection
-            super().__init__(**options)
+            super().__init__(*args, **options)
 
     def __getattr__(self, name: str) -> Any:
         attribute = super().__getattr__(name)
