@@ -1,6 +1,6 @@
-"""Fault injection against the real world: every plan in tests/faults/, bad plans, the CLI.
+"""Fault injection against the real world: every plan of the shipped suite, bad plans, the CLI.
 
-Each plan of the suite runs once per session (``outcome_of`` caches it) and is asserted by
+Each plan of the suite runs once per test run (``outcome_of`` caches it) and is asserted by
 its own parametrized test; the suite-wide tests (phases, safe failure, coverage of
 ``trees/lib/place.xml``) reuse those outcomes. The watch that judges safety is itself tested
 on faults that really drop the object (the plain skill) and on an exception that really
@@ -22,7 +22,7 @@ from placing_bt.commands import fault_suite
 from placing_bt.commands.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-SUITE = ROOT / "tests" / "faults"
+SUITE = ROOT / "faults"
 PLANS = sorted(SUITE.glob("*.toml"))
 TREES = ROOT / "trees"
 PLAIN = TREES / "place_cylinder.xml"
@@ -32,7 +32,7 @@ _OUTCOMES: dict[Path, faults.Outcome] = {}
 
 
 def outcome_of(path: Path) -> faults.Outcome:
-    """The plan's outcome, run once per session (the world is real: ~1 s per plan)."""
+    """The plan's outcome, run once per test run (the world is real: ~1 s per plan)."""
     if path not in _OUTCOMES:
         _OUTCOMES[path] = fault_suite.run_plan(faults.load_plan(path))
     return _OUTCOMES[path]
@@ -53,7 +53,7 @@ def test_plan_holds(path: Path) -> None:
 
 def test_the_suite_has_the_readmes_40_plans_covering_every_phase() -> None:
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    promised = re.search(r"The (\d+) plans in `tests/faults/`", readme)
+    promised = re.search(r"The (\d+) plans in `(?:tests/)?faults/`", readme)
     assert promised is not None, "the README states how many plans the suite has"
     assert len(PLANS) == int(promised.group(1)) == 40
     struck = {phase for path in PLANS for phase in outcome_of(path).fault_phases}
@@ -273,8 +273,8 @@ def test_coverage_refuses_two_plans_of_one_name_before_any_runs(
     original = SUITE / "plain_ik_no_solution.toml"
     copy = tmp_path / "other" / original.name  # a plan is named after its file's stem
     copy.parent.mkdir()
-    tree = (SUITE / "../../trees/place_cylinder.xml").resolve()
-    copy.write_text(original.read_text().replace('"../../trees/place_cylinder.xml"',
+    tree = (SUITE / "../trees/place_cylinder.xml").resolve()
+    copy.write_text(original.read_text().replace('"../trees/place_cylinder.xml"',
                                                  f'"{tree}"'))
     out = tmp_path / "out"
     code = main(["inject", "--coverage", "--suite", str(original), "--suite", str(copy),
