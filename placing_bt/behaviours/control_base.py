@@ -63,9 +63,28 @@ def standard(cls: NodeType) -> NodeType:
 
 
 # --- SKIPPED and the wake-up signal --------------------------------------------------------
+PreTickHook = Callable[[Behaviour], "Status | None"]
+_pre_tick: list[PreTickHook | None] = [None]
+
+
+def set_pre_tick_hook(hook: PreTickHook | None) -> PreTickHook | None:
+    """Call ``hook(child)`` before a parent ticks a child that is not done (BT.CPP's
+    ``setPreTickFunction``, for every node: Groot2 breakpoints); SUCCESS or FAILURE from it
+    stands for the child's tick. Returns the hook it replaces."""
+    previous, _pre_tick[0] = _pre_tick[0], hook
+    return previous
+
+
 def tick_node(node: Behaviour) -> TickGenerator:
     """Tick ``node`` (a child); its result: a Status, or SKIPPED."""
     node.skipped = False  # type: ignore[attr-defined]
+    hook = _pre_tick[0]
+    if hook is not None and node.status not in (Status.SUCCESS, Status.FAILURE):
+        replaced = hook(node)
+        if replaced in (Status.SUCCESS, Status.FAILURE):
+            set_outcome(node, replaced)
+            yield node
+            return replaced
     yield from node.tick()
     return SKIPPED if getattr(node, "skipped", False) else node.status
 

@@ -196,6 +196,8 @@ class Inverter(ControlDecorator):
 
     def run(self) -> TickGenerator:
         outcome = yield from self.tick_child()
+        if outcome in (Status.SUCCESS, Status.FAILURE):
+            self.halt_child()  # BT.CPP resets a finished child (IDLE again, as Groot2 shows)
         if outcome is Status.SUCCESS:
             return self.fail("child succeeded (inverted)")
         return Status.SUCCESS if outcome is Status.FAILURE else outcome
@@ -207,7 +209,10 @@ class ForceSuccess(ControlDecorator):
 
     def run(self) -> TickGenerator:
         outcome = yield from self.tick_child()
-        return outcome if outcome in (Status.RUNNING, SKIPPED) else Status.SUCCESS
+        if outcome in (Status.RUNNING, SKIPPED):
+            return outcome
+        self.halt_child()  # BT.CPP resets a finished child
+        return Status.SUCCESS
 
 
 @standard
@@ -218,6 +223,7 @@ class ForceFailure(ControlDecorator):
         outcome = yield from self.tick_child()
         if outcome in (Status.RUNNING, SKIPPED):
             return outcome
+        self.halt_child()  # BT.CPP resets a finished child
         return self.fail(f"forced failure (child returned {outcome.name})")
 
 
@@ -231,10 +237,9 @@ class KeepRunningUntilFailure(ControlDecorator):
 
     def run(self) -> TickGenerator:
         outcome = yield from self.tick_child()
-        if outcome is Status.SUCCESS:
-            self.halt_child()
-            return Status.RUNNING
-        return outcome
+        if outcome in (Status.SUCCESS, Status.FAILURE):
+            self.halt_child()  # BT.CPP resets the child after either result
+        return Status.RUNNING if outcome is Status.SUCCESS else outcome
 
 
 @standard
