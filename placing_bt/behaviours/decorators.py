@@ -468,5 +468,8 @@ class SubTreeNode(ControlDecorator):
         self.tree_id = tree_id
 
     def run(self) -> TickGenerator:
-        return (yield from self.tick_child())
+        outcome = yield from self.tick_child()
+        if outcome in (Status.SUCCESS, Status.FAILURE):
+            self.halt_child()  # BT.CPP resets the subtree once it is done (IDLE again)
+        return outcome
 

@@ -31,6 +31,7 @@ from placing_bt import backends, faults, inputs  # noqa: E402
 from placing_bt.commands import evaluation, inject, train  # noqa: E402
 from placing_bt.commands.evaluation import compare  # noqa: E402
 from placing_bt.diagnostics import BadInput  # noqa: E402
+from placing_bt.groot2 import options as groot2_options  # noqa: E402
 
 EXIT_SUCCESS, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -63,18 +64,22 @@ def cmd_run(args: argparse.Namespace) -> int:
     from placing_bt.commands.trial import TrialSpec, interrupted_trial, run_trial
 
     spec: TrialSpec | None = None
+    watch = None
     try:
         ports, nodes = parse_sets(args.set)
-        inputs.check_outputs({"--record": args.record, "--json": args.json},
-                             inputs=[args.tree, args.faults])
+        inputs.check_outputs({"--record": args.record, "--json": args.json,
+                              "--btlog": args.btlog}, inputs=[args.tree, args.faults])
         spec = TrialSpec(tree=args.tree, ports=ports, nodes=nodes, seed=args.seed,
                          record=Path(args.record) if args.record else None,
                          max_sim_time=args.max_sim_time, tree_path=tuple(args.tree_path),
                          tree_id=args.tree_id, robot=args.robot)
         interrupts.release()  # held since start-up: an interrupt until now is raised here
-        hooks = [faults.plan_hook(args.faults)] if args.faults else None
-        trial = run_trial(spec, hooks=hooks)
+        hooks = [faults.plan_hook(args.faults)] if args.faults else []
+        watch = groot2_session(args)
+        trial = run_trial(spec, hooks=[*hooks, *([watch] if watch else [])])
     except (BadInput, inputs.InputError, ValueError) as error:
+        if watch is not None:
+            watch.discard()
         print(f"placing-bt: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:  # before the trial began
@@ -84,6 +89,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         trial = interrupted_trial(spec)
     result = trial.result
     with interrupts.deferred():
+        if watch is not None:
+            watch.close()  # a complete .btlog, whatever ended the run
         if not args.quiet:
             if trial.tree is not None:
                 print(py_trees.display.unicode_tree(trial.tree.root, show_status=True))
@@ -91,6 +98,17 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.json:
             result.write(args.json)
     return EXIT_SUCCESS if result.success else EXIT_FAILURE
+
+
+def groot2_session(args: argparse.Namespace) -> object | None:
+    """The ``--groot``/``--btlog`` hook of a run (None without them; BadInput if bad)."""
+    if args.groot is None and args.btlog is None:
+        return None
+    from placing_bt.groot2.session import Session
+
+    return Session(port=args.groot, btlog=groot2_options.check_btlog(args.btlog),
+                   palette=_palette(args.robot),
+                   search_path=tuple(args.tree_path))
 
 
 def _summary(result: object) -> str:
@@ -168,6 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no tree display")
     run.add_argument("--faults", metavar="PLAN", type=Path,
                      help="inject the faults of a fault plan (docs/FAULTS.md)")
+    groot2_options.add_options(run)
     backends.add_robot_option(run)
     run.set_defaults(func=cmd_run)
     nodes = sub.add_parser("nodes", help="list the node palette with ports and types")

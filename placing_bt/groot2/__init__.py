@@ -7,12 +7,6 @@ Modules, one concept each: ``protocol`` (headers, request types, status codes, t
 ``layout`` (the tree as BT.CPP numbers and writes it: uids, full paths, the FULLTREE XML),
 ``monitor`` (a runner observer that turns ticks into BT.CPP's status transitions),
 ``encoding`` (blackboard values as BT.CPP's msgpack), ``server`` (the ZeroMQ server),
-``btlog`` (the FileLogger2 file).
+``btlog`` (the FileLogger2 file), ``options`` (the command-line options, light to import),
+``session`` (a run's server and log, as a ``run_trial`` hook).
 """
-
-from placing_bt.groot2.btlog import BtlogWriter, read_btlog
-from placing_bt.groot2.layout import TreeLayout
-from placing_bt.groot2.monitor import StatusMonitor
-from placing_bt.groot2.server import Groot2Server
-
-__all__ = ["BtlogWriter", "Groot2Server", "StatusMonitor", "TreeLayout", "read_btlog"]

@@ -69,7 +69,9 @@ class StatusMonitor:
                                        and bool(node.behaviour.children))
         for node in layout.nodes:
             parent = self._parents[node.uid]
-            self._around[node.uid] = _post_order(layout, parent) if parent else self._all
+            # The parent is still inside its tick (its status is set when it returns).
+            self._around[node.uid] = (_post_order(layout, parent)[:-1] if parent
+                                      else self._all)
 
     # --- the runner's observer protocol -----------------------------------------------------
     def __call__(self, tree: object, robot: object, tick: int) -> None:

@@ -34,8 +34,8 @@ from placing_bt.behaviours.decorators import SubTreeNode
 from placing_bt.groot2 import encoding, protocol
 from placing_bt.groot2.layout import Subtree, TreeLayout
 from placing_bt.groot2.monitor import StatusMonitor
+from placing_bt.groot2.options import DEFAULT_PORT
 
-DEFAULT_PORT = 1667
 POLL_MS = 100
 MAX_TRANSITIONS = 1000  # what BT.CPP keeps while recording
 _BOOKKEEPING = (blackboard.FAILURE_REASON, blackboard.FAILURES)  # ours, not the tree's

@@ -1,0 +1,231 @@
+"""Both Groot2 servers for one tree: BT.CPP's ``Groot2Publisher`` (behaviortreepy) and ours.
+
+``Pair(case)`` builds the case's tree in BT.CPP and here (scripted leaves, as in
+``btcpp_oracle``), serves each on a free port pair, and ticks both with ``tick()``; a
+``Client`` speaks the Groot2 protocol to either. ``canonical(xml)`` is a FULLTREE's
+``<BehaviorTree>`` elements as (tag, sorted attributes) in document order: the XML up to
+whitespace and attribute order.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import struct
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import zmq
+from btcpp_oracle import PERIOD_S, Case, FakeClock, LeafCounter
+from lxml import etree
+from py_trees.common import Status
+
+from placing_bt import blackboard
+from placing_bt.behaviours.base import PortedBehaviour
+from placing_bt.behaviours.control_base import tick_once
+from placing_bt.groot2.btlog import BtlogWriter
+from placing_bt.groot2.layout import TreeLayout
+from placing_bt.groot2.monitor import StatusMonitor
+from placing_bt.groot2.server import Groot2Server
+from placing_bt.palette import default_palette
+from placing_bt.trees import load_tree
+
+REPLY_TIMEOUT_MS = 20_000  # a reply that never comes fails the test instead of hanging it
+_NAMES = {"S": "SUCCESS", "F": "FAILURE", "R": "RUNNING"}
+
+
+class ScriptedLeaf(PortedBehaviour):
+    """Our scripted leaf: the k-th tick returns the k-th status of its counter's plan."""
+
+    COUNTER: LeafCounter
+
+    def start(self) -> None:
+        self.COUNTER.starts += 1
+
+    def step(self) -> Status:
+        status = Status[_NAMES[self.COUNTER.next_status()]]
+        return self.fail("scripted failure") if status is Status.FAILURE else status
+
+    def halt(self) -> None:
+        self.COUNTER.halts += 1
+
+
+def register_btcpp(bt: Any, factory: Any, case: Case) -> None:
+    """BT.CPP's scripted leaves (conditions for ``case.sync``, stateful actions otherwise)."""
+    for tag, script in case.leaves.items():
+        counter = LeafCounter(script)
+
+        def status(*_args: Any, counter: LeafCounter = counter) -> Any:
+            return getattr(bt.NodeStatus, _NAMES[counter.next_status()])
+
+        if tag in case.sync:
+            factory.register_simple_condition(tag, status)
+        else:
+            factory.register_simple_stateful_action(tag, status, status, lambda *_args: None)
+
+
+def free_port_pair() -> int:
+    """A port p with p and p + 1 free (the server and the publisher)."""
+    while True:
+        with socket.socket() as first:
+            first.bind(("127.0.0.1", 0))
+            port = first.getsockname()[1]
+            if port >= 65535:
+                continue
+            with socket.socket() as second:
+                try:
+                    second.bind(("127.0.0.1", port + 1))
+                except OSError:
+                    continue
+        return port
+
+
+class Client:
+    """A Groot2 client: one REQ socket (and a SUB socket on the publisher)."""
+
+    def __init__(self, port: int) -> None:
+        self.context = zmq.Context.instance()
+        self.socket = self.context.socket(zmq.REQ)
+        self.socket.setsockopt(zmq.RCVTIMEO, REPLY_TIMEOUT_MS)
+        self.socket.setsockopt(zmq.LINGER, 0)
+        self.socket.connect(f"tcp://127.0.0.1:{port}")
+        self.sub = self.context.socket(zmq.SUB)
+        self.sub.setsockopt(zmq.RCVTIMEO, REPLY_TIMEOUT_MS)
+        self.sub.setsockopt(zmq.LINGER, 0)
+        self.sub.setsockopt(zmq.SUBSCRIBE, b"")
+        self.sub.connect(f"tcp://127.0.0.1:{port + 1}")
+        self.next_id = 1
+
+    def raw(self, parts: list[bytes]) -> list[bytes]:
+        self.socket.send_multipart(parts)
+        return self.socket.recv_multipart()
+
+    def request(self, kind: bytes, *extra: bytes) -> list[bytes]:
+        self.next_id += 1
+        return self.raw([struct.pack("<BcI", 2, kind, self.next_id), *extra])
+
+    def payload(self, kind: bytes, *extra: bytes) -> bytes:
+        reply = self.request(kind, *extra)
+        assert reply[0] != b"error", reply
+        return reply[1] if len(reply) > 1 else b""
+
+    def hook(self, uid: int, *, mode: int = 0) -> list[bytes]:
+        return self.request(b"I", json.dumps({"enabled": True, "uid": uid, "mode": mode,
+                                              "once": False, "desired_status": "SKIPPED",
+                                              "position": 0}).encode())
+
+    def unlock(self, uid: int, status: str = "SKIPPED") -> list[bytes]:
+        return self.request(b"U", json.dumps({"uid": uid, "desired_status": status,
+                                              "position": 0,
+                                              "remove_when_done": True}).encode())
+
+    def close(self) -> None:
+        self.socket.close()
+        self.sub.close()
+
+
+def canonical(xml: bytes | str) -> list[tuple[str, tuple[tuple[str, str], ...]]]:
+    root = etree.fromstring(xml.encode() if isinstance(xml, str) else xml)
+    return [(element.tag, tuple(sorted(element.attrib.items())))
+            for tree in root.findall("BehaviorTree") for element in tree.iter()]
+
+
+class Ours:
+    """The case's tree loaded here, served by our Groot2Server (and optionally logged)."""
+
+    def __init__(self, case: Case, *, port: int | None, btlog: Path | None = None,
+                 folder: Path) -> None:
+        blackboard.reset()
+        palette = {tag: type(tag, (ScriptedLeaf,), {"COUNTER": LeafCounter(script)})
+                   for tag, script in case.leaves.items()}
+        path = folder / f"{case.name}.xml"
+        path.write_text(case.document())
+        self.loaded = load_tree(path, palette=palette)
+        self.layout = TreeLayout(self.loaded, palette={**default_palette(), **palette})
+        self.clock = FakeClock()
+        for node in self.loaded.root.iterate():
+            node.setup(robot=self.clock)
+        self.monitor = StatusMonitor(self.layout, clock=self.clock)
+        self.server = None
+        if port is not None:
+            self.server = Groot2Server(self.layout, self.monitor, port=port)
+            self.server.start()
+        self.writer = BtlogWriter(btlog, xml=self.layout.xml()) if btlog else None
+        if self.writer:
+            self.monitor.listeners.append(self.writer)
+        self.ticks = 0
+
+    def tick(self) -> None:
+        """One tick as the runner does it: the monitor's visitor sees every yielded node."""
+        self.clock.now = self.ticks * PERIOD_S
+        self.monitor.visitor.initialise()
+        tick_once(self.loaded.root, self.monitor.visitor.run)
+        self.monitor(None, self.clock, self.ticks)
+        self.ticks += 1
+
+    def close(self) -> None:
+        if self.writer:
+            self.writer.close()
+        if self.server:
+            self.server.close()
+
+
+class Btcpp:
+    """The case's tree in BT.CPP, with its Groot2Publisher and/or FileLogger."""
+
+    def __init__(self, case: Case, *, port: int | None, btlog: Path | None = None) -> None:
+        import behaviortreepy as bt
+
+        factory = bt.BehaviorTreeFactory()
+        register_btcpp(bt, factory, case)
+        self.tree = factory.create_tree_from_text(case.document())
+        self.publisher = bt.Groot2Publisher(self.tree, port) if port is not None else None
+        self.logger = bt.FileLogger(self.tree, str(btlog)) if btlog else None
+
+    def tick(self) -> None:
+        self.tree.tick_once()
+
+    def close(self) -> None:
+        # Deleting them joins BT.CPP's threads: the FileLogger's file is complete after this.
+        self.logger = None
+        self.publisher = None
+        self.tree = None
+
+
+class Pair:
+    """BT.CPP and ours for one case, each served on its own free ports."""
+
+    def __init__(self, case: Case, *, serve: bool = True, btlogs: tuple[Path, Path] | None = None
+                 ) -> None:
+        self.folder = Path(tempfile.mkdtemp(prefix="groot2-"))
+        port_b = free_port_pair() if serve else None
+        self.btcpp = Btcpp(case, port=port_b, btlog=btlogs[0] if btlogs else None)
+        port_o = free_port_pair() if serve else None
+        self.ours = Ours(case, port=port_o, btlog=btlogs[1] if btlogs else None,
+                         folder=self.folder)
+        self.clients = (Client(port_b), Client(port_o)) if serve else ()
+
+    def tick(self) -> None:
+        self.btcpp.tick()
+        self.ours.tick()
+
+    def ask(self, kind: bytes, *extra: bytes) -> tuple[bytes, bytes]:
+        first, second = (client.payload(kind, *extra) for client in self.clients)
+        return first, second
+
+    def scopes(self) -> str:
+        return ";".join(subtree.instance or subtree.tree_id
+                        for subtree in self.ours.layout.subtrees)
+
+    def close(self) -> None:
+        for client in self.clients:
+            client.close()
+        self.ours.close()
+        self.btcpp.close()
+
+
+def decoded(data: bytes) -> Any:
+    import msgpack
+
+    return msgpack.unpackb(data)
