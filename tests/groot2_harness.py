@@ -147,6 +147,7 @@ class Ours:
         for node in self.loaded.root.iterate():
             node.setup(robot=self.clock)
         self.monitor = StatusMonitor(self.layout, clock=self.clock)
+        self.monitor.attach()
         self.server = None
         if port is not None:
             self.server = Groot2Server(self.layout, self.monitor, port=port)
@@ -165,6 +166,7 @@ class Ours:
         self.ticks += 1
 
     def close(self) -> None:
+        self.monitor.detach()
         if self.writer:
             self.writer.close()
         if self.server:

@@ -23,6 +23,7 @@ import zmq
 from btcpp_oracle import Case, btcpp_available
 from groot2_harness import Client, Ours, Pair, canonical, decoded, free_port_pair
 from lxml import etree
+from test_btcpp_conformance import CASES as CONFORMANCE_CASES
 
 from placing_bt.groot2 import protocol
 from placing_bt.groot2.btlog import read_btlog
@@ -118,6 +119,33 @@ def test_fulltree_status_and_blackboards_match_btcpp_every_tick(pair: Pair) -> N
         boards = pair.ask(protocol.BLACKBOARD, names)
         assert boards[1] == boards[0], (tick, decoded(boards[0]), decoded(boards[1]))
         pair.tick()
+
+
+# Known divergence of our scripting from BT.CPP 4.8.2: an integer written to an entry that
+# first held a double stays an integer here (BT.CPP stores 9.0).
+_DIVERGES = {"switch_default_and_numbers": "our scripting keeps v := 9 an integer in a "
+                                           "double entry; BT.CPP stores 9.0"}
+CONFORMANCE = [pytest.param(case, id=case.name, marks=[pytest.mark.xfail(
+                   strict=True, reason=_DIVERGES[case.name])] if case.name in _DIVERGES else [])
+               for case in CONFORMANCE_CASES if not case.timed]
+
+
+@pytest.mark.parametrize("case", CONFORMANCE)
+def test_every_conformance_tree_serves_like_btcpp(case: Case) -> None:
+    """The differential suite's untimed trees (every BT.CPP built-in), served by both."""
+    both = Pair(case)
+    try:
+        theirs, ours = both.ask(protocol.FULLTREE)
+        assert canonical(ours) == canonical(theirs)
+        names = both.scopes().encode()
+        for tick in range(case.ticks + 1):
+            statuses = both.ask(protocol.STATUS)
+            assert statuses[1] == statuses[0], tick
+            boards = both.ask(protocol.BLACKBOARD, names)
+            assert boards[1] == boards[0], (tick, decoded(boards[0]), decoded(boards[1]))
+            both.tick()
+    finally:
+        both.close()
 
 
 def test_the_status_buffer_lists_every_node_once() -> None:

@@ -64,24 +64,27 @@ def standard(cls: NodeType) -> NodeType:
 
 # --- SKIPPED and the wake-up signal --------------------------------------------------------
 PreTickHook = Callable[[Behaviour], "Status | None"]
-_pre_tick: list[PreTickHook | None] = [None]
+_pre_tick: list[PreTickHook] = []
 
 
-def set_pre_tick_hook(hook: PreTickHook | None) -> PreTickHook | None:
-    """Call ``hook(child)`` before a parent ticks a child that is not done (BT.CPP's
-    ``setPreTickFunction``, for every node: Groot2 breakpoints); SUCCESS or FAILURE from it
-    stands for the child's tick. Returns the hook it replaces."""
-    previous, _pre_tick[0] = _pre_tick[0], hook
-    return previous
+def add_pre_tick_hook(hook: PreTickHook) -> None:
+    """Call ``hook(child)`` before a parent ticks a child (BT.CPP's ``setPreTickFunction``,
+    for every node: the Groot2 monitor and its breakpoints); SUCCESS or FAILURE from it
+    stands for the child's tick, which then does not happen."""
+    _pre_tick.append(hook)
+
+
+def remove_pre_tick_hook(hook: PreTickHook) -> None:
+    if hook in _pre_tick:
+        _pre_tick.remove(hook)
 
 
 def tick_node(node: Behaviour) -> TickGenerator:
     """Tick ``node`` (a child); its result: a Status, or SKIPPED."""
     node.skipped = False  # type: ignore[attr-defined]
-    hook = _pre_tick[0]
-    if hook is not None and node.status not in (Status.SUCCESS, Status.FAILURE):
+    for hook in _pre_tick:
         replaced = hook(node)
-        if replaced in (Status.SUCCESS, Status.FAILURE):
+        if replaced is Status.SUCCESS or replaced is Status.FAILURE:
             set_outcome(node, replaced)
             yield node
             return replaced

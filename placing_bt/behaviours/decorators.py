@@ -70,7 +70,10 @@ class Timeout(ControlDecorator):
         if (self.status is Status.RUNNING and self._limit > 0
                 and self.now() - self._t0 >= self._limit):
             return self.fail(f"timed out after {self._limit:g} s")
-        return (yield from self.tick_child())
+        outcome = yield from self.tick_child()
+        if outcome in (Status.SUCCESS, Status.FAILURE):
+            self.halt_child()  # BT.CPP resets a finished child
+        return outcome
 
 
 @standard
@@ -99,7 +102,10 @@ class Delay(ControlDecorator):
     def run(self) -> TickGenerator:
         if self.now() - self._t0 < self._delay:
             return Status.RUNNING
-        return (yield from self.tick_child())
+        outcome = yield from self.tick_child()
+        if outcome in (Status.SUCCESS, Status.FAILURE):
+            self.halt_child()  # BT.CPP resets a finished child
+        return outcome
 
 
 class _Loop(ControlDecorator):

@@ -6,7 +6,13 @@ halts it. py_trees nodes only hold a status, so ``StatusMonitor`` rebuilds the c
 what it sees: its visitor gets each node as the tick yields it (right after the node's tick);
 at that moment the node's not-yet-entered ancestors were entered (RUNNING), and any node of the
 surrounding subtree whose status became INVALID was reset (IDLE, children before parents, as
-BT.CPP halts them). What is left after the tick (a halt) is swept at the end of the tick.
+BT.CPP halts them); after a decorator's result its finished child goes IDLE (BT.CPP's
+``DecoratorNode::executeTick``). What is left after the tick (a halt) is swept at its end.
+
+Between those visits, the monitor's pre-tick hook (``attach()``) sees each child just before its
+parent ticks it: resets that happened since (a Repeat resets its child and ticks it again in
+the same tick) are reported then, and a control node's entry comes there, as in BT.CPP; the
+optional ``gate`` (the server's breakpoints) is asked between the two.
 
 The monitor never changes a node; ``listeners`` get ``(uid, previous, new, timestamp_us)``
 with statuses as BT.CPP's codes (``protocol``) and the time on the robot's clock.
@@ -21,18 +27,23 @@ import py_trees
 from py_trees.behaviour import Behaviour
 from py_trees.common import Status
 
+from placing_bt.behaviours.control_base import add_pre_tick_hook, remove_pre_tick_hook
 from placing_bt.groot2 import protocol
 from placing_bt.groot2.layout import LayoutNode, TreeLayout
 
 Listener = Callable[[int, int, int, int], None]
+Gate = Callable[[Behaviour], "Status | None"]
 
 _CODES = {Status.INVALID: protocol.IDLE, Status.RUNNING: protocol.RUNNING,
           Status.SUCCESS: protocol.SUCCESS, Status.FAILURE: protocol.FAILURE}
 # BT.CPP's control nodes that do not set RUNNING when entered (their status comes with their
 # result); every other control node and decorator does.
 NOT_RUNNING_ON_ENTRY = frozenset({"Precondition", "Switch2", "Switch3", "Switch4", "Switch5",
-                                  "Switch6", "RunOnce", "SkipUnlessUpdated",
+                                  "Switch6", "SkipUnlessUpdated",
                                   "WaitValueUpdate"})
+# ... and those that set it only when they tick their child (RunOnce, once it has run, answers
+# without it): entered by their child's tick, not by their own.
+RUNNING_WITH_CHILD = frozenset({"RunOnce"})
 
 
 class _Visitor(py_trees.visitors.VisitorBase):
@@ -54,6 +65,7 @@ class StatusMonitor:
         self.layout = layout
         self.clock = clock
         self.listeners: list[Listener] = []
+        self.gate: Gate | None = None
         self.status = {node.uid: protocol.IDLE for node in layout.nodes}
         self.visitor = _Visitor(self)
         self.now_us = 0
@@ -62,16 +74,45 @@ class StatusMonitor:
         self._entered: dict[int, bool] = {}
         self._around: dict[int, tuple[LayoutNode, ...]] = {}
         self._all = _post_order(layout, layout.nodes[0])
+        self._decorated = {node.uid: layout.node_of(node.behaviour.decorated).uid
+                           for node in layout.nodes
+                           if isinstance(node.behaviour, py_trees.decorators.Decorator)}
         for node in layout.nodes:
             parent = node.behaviour.parent
             self._parents[node.uid] = layout.node_of(parent) if parent is not None else None
             self._entered[node.uid] = (node.node_id not in NOT_RUNNING_ON_ENTRY
                                        and bool(node.behaviour.children))
+        self._enters = {uid: entered and layout.by_uid[uid].node_id not in RUNNING_WITH_CHILD
+                        for uid, entered in self._entered.items()}
         for node in layout.nodes:
             parent = self._parents[node.uid]
             # The parent is still inside its tick (its status is set when it returns).
             self._around[node.uid] = (_post_order(layout, parent)[:-1] if parent
                                       else self._all)
+
+    def attach(self) -> None:
+        """See every child before it is ticked (until ``detach()``)."""
+        add_pre_tick_hook(self.pre_tick)
+
+    def detach(self) -> None:
+        remove_pre_tick_hook(self.pre_tick)
+
+    def pre_tick(self, behaviour: Behaviour) -> Status | None:
+        """Before ``behaviour``'s tick: resets so far, the gate, then a control node's entry."""
+        node = self.layout.node_of(behaviour)
+        if node is None:
+            return None
+        self._enter_ancestors(node)
+        self._resets(self._around[node.uid])
+        if self.gate is not None:
+            replaced = self.gate(behaviour)
+            if replaced is not None:
+                return replaced
+        # With pre/post conditions (wrapped tick) a skip may still come: the visit decides.
+        if (self._enters[node.uid] and self.status[node.uid] == protocol.IDLE
+                and "tick" not in vars(behaviour)):
+            self._emit(node.uid, protocol.RUNNING)
+        return None
 
     # --- the runner's observer protocol -----------------------------------------------------
     def __call__(self, tree: object, robot: object, tick: int) -> None:
@@ -94,9 +135,13 @@ class StatusMonitor:
         new = _CODES.get(behaviour.status, protocol.IDLE)
         if new == protocol.IDLE:
             return
-        if self._entered[node.uid] and self.status[node.uid] == protocol.IDLE:
+        if self._enters[node.uid] and self.status[node.uid] == protocol.IDLE:
             self._emit(node.uid, protocol.RUNNING)
         self._emit(node.uid, new)
+        child = self._decorated.get(node.uid)
+        if child is not None and self.status[child] in (protocol.SUCCESS, protocol.FAILURE):
+            # BT.CPP's DecoratorNode::executeTick resets a finished child after the tick.
+            self._emit(child, protocol.IDLE)
 
     def sweep(self) -> None:
         """After a tick: resets the last visit did not see (a halt), and the root's own: BT.CPP

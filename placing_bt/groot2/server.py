@@ -29,7 +29,6 @@ from py_trees.behaviour import Behaviour
 from py_trees.common import Status
 
 from placing_bt import blackboard
-from placing_bt.behaviours.control_base import set_pre_tick_hook
 from placing_bt.behaviours.decorators import SubTreeNode
 from placing_bt.groot2 import encoding, protocol
 from placing_bt.groot2.layout import Subtree, TreeLayout
@@ -99,7 +98,6 @@ class Groot2Server:
         self._context: zmq.Context | None = None
         self._publisher: zmq.Socket | None = None
         self._publisher_lock = threading.Lock()
-        self._previous_hook: Any = None
         self._declared = {index: _declared_keys(layout, index)
                           for index in range(len(layout.subtrees))}
         monitor.listeners.append(self.on_transition)
@@ -122,14 +120,14 @@ class Groot2Server:
             self._context.term()
             raise
         self._publisher = publisher
-        self._previous_hook = set_pre_tick_hook(self.pre_tick)
+        self.monitor.gate = self.pre_tick
         self._thread = threading.Thread(target=self._serve, args=(server,), daemon=True,
                                         name=f"groot2-{self.port}")
         self._thread.start()
 
     def close(self) -> None:
         """Stop serving, release every paused node, unbind."""
-        set_pre_tick_hook(self._previous_hook)
+        self.monitor.gate = None
         self._stop.set()
         self.remove_all_hooks()
         if self._thread is not None:
@@ -158,8 +156,9 @@ class Groot2Server:
                     max(0, timestamp_us - self._recording_start_us), uid, new))
 
     def pre_tick(self, behaviour: Behaviour) -> Status | None:
-        """Before ``behaviour`` ticks: a breakpoint waits here for its unlock."""
-        if not self._hooks:
+        """Before ``behaviour`` ticks (the monitor's gate): a breakpoint waits here for its
+        unlock. As in BT.CPP, a node that is done (SUCCESS/FAILURE) does not stop."""
+        if not self._hooks or behaviour.status in (Status.SUCCESS, Status.FAILURE):
             return None
         node = self.layout.node_of(behaviour)
         hook = self._hooks.get(node.uid) if node is not None else None

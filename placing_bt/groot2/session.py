@@ -49,11 +49,13 @@ class Session:
             self.writer = BtlogWriter(self.btlog, xml=layout.xml())
             monitor.listeners.append(self.writer)
         runner.observe(monitor)
+        monitor.attach()
 
     def close(self) -> None:
         """The run ended (any way): complete the .btlog, stop serving."""
         if self.monitor is not None:
             self.monitor.sweep()  # a halt after the last tick (Ctrl-C, the time limit)
+            self.monitor.detach()
         if self.writer is not None:
             self.writer.close()
         self._stop_server()
@@ -62,6 +64,8 @@ class Session:
         """Bad input: no .btlog is left behind."""
         if self.writer is not None:
             self.writer.discard()
+        if self.monitor is not None:
+            self.monitor.detach()
         self._stop_server()
 
     def _stop_server(self) -> None:

@@ -1,0 +1,117 @@
+"""``.btlog`` files against BT.CPP's own FileLogger2 (behaviortreepy, BT.CPP 4.8.2).
+
+The same tree is ticked the same way by BT.CPP with its ``FileLogger`` and here with
+``BtlogWriter``: both files must parse to the same header, the same uid-to-node map and the
+same sequence of (uid, previous status, new status). Then the command line: ``--btlog`` checks
+its file name before anything runs, and a run stopped by SIGTERM still leaves a whole file.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import zmq
+from btcpp_oracle import PERIOD_S, btcpp_available
+from groot2_harness import Client, Pair, canonical, free_port_pair
+from test_btcpp_conformance import CASES as CONFORMANCE_CASES
+from test_groot2 import CASES
+
+from placing_bt.groot2 import protocol
+from placing_bt.groot2.btlog import MAGIC, read_btlog
+
+pytestmark = pytest.mark.skipif(not btcpp_available(),
+                                reason="behaviortreepy (the BT.CPP oracle) is not installed")
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _uid_map(xml: str) -> dict[str, str]:
+    """uid -> (tag, name or subtree path) of every node."""
+    return {dict(attributes)["_uid"]: (tag, dict(attributes).get("name")
+                                      or dict(attributes).get("_fullpath"))
+            for tag, attributes in canonical(xml) if "_uid" in dict(attributes)}
+
+
+TREES = [*CASES, *(case for case in CONFORMANCE_CASES if not case.timed)]
+
+
+@pytest.mark.parametrize("case", TREES, ids=[case.name for case in TREES])
+def test_btlog_matches_btcpps_file_logger(tmp_path: Path, case: object) -> None:
+    theirs, ours = tmp_path / "btcpp.btlog", tmp_path / "ours.btlog"
+    both = Pair(case, serve=False, btlogs=(theirs, ours))
+    for _ in range(case.ticks + 2):
+        both.tick()
+    both.close()
+    logs = read_btlog(theirs), read_btlog(ours)
+    assert theirs.read_bytes()[:len(MAGIC) + 1] == ours.read_bytes()[:len(MAGIC) + 1]
+    assert logs[1].protocol == logs[0].protocol == 1
+    assert canonical(logs[1].xml) == canonical(logs[0].xml)
+    assert _uid_map(logs[1].xml) == _uid_map(logs[0].xml)
+    assert logs[1].changes() == logs[0].changes()
+    stamps = [stamp for stamp, _, _ in logs[1].transitions]
+    # on the robot's clock: tick k at k * PERIOD_S
+    assert stamps == sorted(stamps)
+    assert {stamp % round(PERIOD_S * 1e6) for stamp in stamps} == {0}
+    assert stamps[-1] <= round((case.ticks + 1) * PERIOD_S * 1e6)
+    assert not list(tmp_path.glob(".*partial*"))
+
+
+def _run(*extra: str, **kwargs: object) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "placing_bt.commands.cli", "run",
+         str(ROOT / "trees" / "place_cylinder.xml"), "--quiet", *extra],
+        env={**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"},
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, **kwargs)
+
+
+def test_btlog_needs_the_btlog_suffix(tmp_path: Path) -> None:
+    run = _run("--btlog", str(tmp_path / "run.log"), "--json", str(tmp_path / "r.json"))
+    _, errors = run.communicate()
+    assert run.returncode == 2
+    assert "--btlog" in errors and ".btlog" in errors
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_taken_groot_port_is_bad_input(tmp_path: Path) -> None:
+    port = free_port_pair()
+    holder = zmq.Context.instance().socket(zmq.REP)
+    holder.setsockopt(zmq.LINGER, 0)
+    holder.bind(f"tcp://*:{port}")
+    try:
+        run = _run("--groot", str(port), "--btlog", str(tmp_path / "run.btlog"))
+        _, errors = run.communicate()
+    finally:
+        holder.close()
+    assert run.returncode == 2
+    assert f"--groot {port}" in errors
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_sigterm_leaves_a_complete_btlog(tmp_path: Path) -> None:
+    port = free_port_pair()
+    btlog = tmp_path / "run.btlog"
+    run = _run("--groot", str(port), "--btlog", str(btlog), "--json", str(tmp_path / "r.json"))
+    client = Client(port)
+    client.socket.setsockopt(zmq.RCVTIMEO, 120_000)
+    try:
+        while True:  # wait for the tree to be running a leaf below the root's first child
+            buffer = dict(protocol.unpack_status_buffer(client.payload(protocol.STATUS)))
+            if sum(status == protocol.RUNNING for status in buffer.values()) >= 3:
+                break
+        run.send_signal(signal.SIGTERM)
+        run.wait()
+    finally:
+        client.close()
+    assert run.returncode == 1  # INTERRUPTED
+    log = read_btlog(btlog)
+    last: dict[int, int] = {}
+    for uid, _previous, new in log.changes():
+        last[uid] = new
+    assert protocol.RUNNING in {new for _, _, new in log.changes()}
+    assert all(status == protocol.IDLE for status in last.values())  # halted: all IDLE again
+    assert not list(tmp_path.glob(".*partial*"))
