@@ -6,7 +6,8 @@ world:   physics-only steps/s; steps/s with both pads sampled at 100 Hz; one tac
          motion (arm + torso) with tactile on.
 episode: a full oracle placing run of trees/place_cylinder.xml: real-time factor, the
          executive's share (ticking + blackboard) of the wall time, the 20-seed IK time, and
-         the wall time with ``--record`` against without.
+         the wall time with ``--record``, ``--groot`` (a client polling at 20 Hz) and
+         ``--btlog`` against without.
 trees:   loading a generated 16,000-node tree file (unnamed siblings, the loader's worst case)
          against lxml parsing the same bytes and against constructing as many py_trees
          behaviours the default way (our nodes skip its uuid4 and logger until first use:
@@ -159,10 +160,12 @@ def bench_episode(pairs: int = 3) -> None:
     with tempfile.TemporaryDirectory() as name:
         folder = Path(name)
         episode(folder, True)  # warm-up: imports, IK model, the recording SDK's first stream
-        plain, recorded = [], []
-        for _ in range(pairs):  # alternate, so that load on the machine hits both alike
+        plain, recorded, watched, logged = [], [], [], []
+        for _ in range(pairs):  # alternate, so that load on the machine hits all alike
             plain.append(episode(folder, False)[0])
             recorded.append(episode(folder, True))
+            watched.append(_groot2_episode(tree, folder, groot=True))
+            logged.append(_groot2_episode(tree, folder, groot=False))
     a = min(plain, key=lambda r: r["wall_time_s"])
     b, size = min(recorded, key=lambda r: r[0]["wall_time_s"])
     print(f"episode: {a['status']}, {a['sim_time_s']:.2f} s simulated in {a['wall_time_s']:.2f} s"
@@ -172,10 +175,23 @@ def bench_episode(pairs: int = 3) -> None:
     ratio = b["wall_time_s"] / a["wall_time_s"]
     print(f"with --record: {b['wall_time_s']:.2f} s wall = {ratio:.2f} x without (best of "
           f"{pairs} each); {size / 1e6:.2f} MB, {size / 1e6 / b['sim_time_s']:.2f} MB per sim s")
+    for label, runs in (("--groot (a client polling at 20 Hz)", watched), ("--btlog", logged)):
+        best = min(runs, key=lambda r: r["wall_time_s"])
+        print(f"with {label}: {best['wall_time_s']:.2f} s wall = "
+              f"{best['wall_time_s'] / a['wall_time_s']:.3f} x without (best of {pairs} each)")
     static = _static_scene_bytes()
     print(f"of the recording: {static / 1e6:.2f} MB = {100 * static / size:.0f}% is the static "
           "scene (the robot's URDF meshes, the table, styles), logged once per file")
     _bench_ik()
+
+
+def _groot2_episode(tree: Path, folder: Path, *, groot: bool) -> dict:
+    """The same episode served to a polling Groot2 client (``groot``) or logged to a .btlog."""
+    from placing_bt.commands.trial import TrialSpec
+    from placing_bt.groot2.overhead import watched_trial
+
+    spec = TrialSpec(tree=tree, ports={"in_hand_deg": "30"})
+    return watched_trial(spec, folder=folder, groot=groot, btlog=not groot)
 
 
 def _static_scene_bytes() -> int:

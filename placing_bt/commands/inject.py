@@ -15,6 +15,7 @@ from placing_bt.diagnostics import BadInput
 from placing_bt.faults.checks import Outcome
 from placing_bt.faults.node_coverage import _shown, coverage, coverage_json, coverage_text
 from placing_bt.faults.reader import load_plan
+from placing_bt.groot2 import options as groot2_options
 from placing_bt.interrupts import write_text_atomically
 
 
@@ -33,6 +34,7 @@ def add_subcommand(sub: Any) -> None:
     parser.add_argument("--out", type=Path, help="keep the JSON results and recordings here")
     parser.add_argument("--json", metavar="FILE", help="write the report as JSON")
     parser.add_argument("--quiet", action="store_true", help="only the verdict")
+    groot2_options.add_options(parser)
     add_robot_option(parser)
     parser.set_defaults(func=cmd_inject)
 
@@ -47,14 +49,27 @@ Exit codes: 0 the expectation held (coverage: every plan passed), 1 it did not, 
 
 def cmd_inject(args: argparse.Namespace) -> int:
     try:
+        if args.coverage and (args.groot is not None or args.btlog is not None):
+            print("placing-bt inject: --groot and --btlog watch the run of one plan (TREE "
+                  "PLAN), not --coverage", file=sys.stderr)
+            return 2
         if args.coverage:
             return _cmd_coverage(args)
         if args.tree is None or args.plan is None:
             print("placing-bt inject: give TREE and PLAN (or --coverage)", file=sys.stderr)
             return 2
         _check_outputs(args, inputs=[args.tree, args.plan])
-        outcome = run_plan(load_plan(args.plan), tree=args.tree, out_dir=args.out,
-                           robot=args.robot)
+        plan = load_plan(args.plan)
+        watch = _groot2_session(args)
+        try:
+            outcome = run_plan(plan, tree=args.tree, out_dir=args.out, robot=args.robot,
+                               hooks=[watch] if watch else ())
+        except BaseException:
+            if watch is not None:
+                watch.discard()
+            raise
+        if watch is not None:
+            watch.close()  # a complete .btlog
     except (BadInput, inputs.InputError) as error:
         print(f"placing-bt: {error}", file=sys.stderr)
         return 2
@@ -66,11 +81,22 @@ def cmd_inject(args: argparse.Namespace) -> int:
     return 0 if outcome.passed else 1
 
 
+def _groot2_session(args: argparse.Namespace) -> Any:
+    """The ``--groot``/``--btlog`` hook of the plan's run (None without them)."""
+    if args.groot is None and args.btlog is None:
+        return None
+    from placing_bt.commands.trial import palette
+    from placing_bt.groot2.session import Session
+
+    return Session(port=args.groot, btlog=groot2_options.check_btlog(args.btlog),
+                   palette=palette(args.robot))
+
+
 def _check_outputs(args: argparse.Namespace, *, inputs: list[Path | None]) -> None:
-    """--json and --out are checked before any plan runs (raises InputError)."""
+    """--json, --btlog and --out are checked before any plan runs (raises InputError)."""
     from placing_bt import inputs as checks
 
-    checks.check_outputs({"--json": args.json}, inputs=inputs)
+    checks.check_outputs({"--json": args.json, "--btlog": args.btlog}, inputs=inputs)
     if args.out is not None:
         checks.check_output_folder("--out", args.out)
 
