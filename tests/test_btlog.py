@@ -115,3 +115,19 @@ def test_sigterm_leaves_a_complete_btlog(tmp_path: Path) -> None:
     assert protocol.RUNNING in {new for _, _, new in log.changes()}
     assert all(status == protocol.IDLE for status in last.values())  # halted: all IDLE again
     assert not list(tmp_path.glob(".*partial*"))
+
+
+def test_inject_writes_the_btlog_of_its_faulted_run(tmp_path: Path) -> None:
+    from placing_bt.commands.cli import main
+
+    btlog = tmp_path / "inject.btlog"
+    plan = ROOT / "tests" / "faults" / "plain_move_arm_raises.toml"
+    assert main(["inject", str(ROOT / "trees" / "place_cylinder.xml"), str(plan),
+                 "--btlog", str(btlog), "--quiet"]) == 0  # the plan's expectation held
+    log = read_btlog(btlog)
+    uids = {name: int(uid) for uid, (_tag, name) in _uid_map(log.xml).items()}
+    changes = log.changes()
+    assert (uids["move_arm"], protocol.RUNNING, protocol.FAILURE) in changes
+    assert [change for change in changes if change[0] == 1][-2:] == [
+        (1, protocol.RUNNING, protocol.FAILURE), (1, protocol.FAILURE, protocol.IDLE)]
+    assert main(["inject", "--coverage", "--btlog", str(tmp_path / "x.btlog")]) == 2

@@ -162,10 +162,10 @@ def bench_episode(pairs: int = 3) -> None:
         episode(folder, True)  # warm-up: imports, IK model, the recording SDK's first stream
         plain, recorded, watched, logged = [], [], [], []
         for _ in range(pairs):  # alternate, so that load on the machine hits all alike
-            plain.append(episode(folder, False)[0])
+            plain.append(_with_cpu(lambda: episode(folder, False)[0]))
             recorded.append(episode(folder, True))
-            watched.append(_groot2_episode(tree, folder, groot=True))
-            logged.append(_groot2_episode(tree, folder, groot=False))
+            watched.append(_with_cpu(lambda: _groot2_episode(tree, folder, groot=True)))
+            logged.append(_with_cpu(lambda: _groot2_episode(tree, folder, groot=False)))
     a = min(plain, key=lambda r: r["wall_time_s"])
     b, size = min(recorded, key=lambda r: r[0]["wall_time_s"])
     print(f"episode: {a['status']}, {a['sim_time_s']:.2f} s simulated in {a['wall_time_s']:.2f} s"
@@ -177,12 +177,26 @@ def bench_episode(pairs: int = 3) -> None:
           f"{pairs} each); {size / 1e6:.2f} MB, {size / 1e6 / b['sim_time_s']:.2f} MB per sim s")
     for label, runs in (("--groot (a client polling at 20 Hz)", watched), ("--btlog", logged)):
         best = min(runs, key=lambda r: r["wall_time_s"])
-        print(f"with {label}: {best['wall_time_s']:.2f} s wall = "
-              f"{best['wall_time_s'] / a['wall_time_s']:.3f} x without (best of {pairs} each)")
+        paired = statistics.median(r["wall_time_s"] / p["wall_time_s"]
+                                   for r, p in zip(runs, plain, strict=True))
+        cpu = min(r["cpu_s"] for r in runs) / min(r["cpu_s"] for r in plain)
+        print(f"with {label}: {best['status']}, {best['sim_time_s']:.2f} s simulated in "
+              f"{best['wall_time_s']:.2f} s wall = {best['wall_time_s'] / a['wall_time_s']:.3f} x "
+              f"without (best of {pairs} each; median of the back-to-back pairs {paired:.3f} x); "
+              f"process CPU time {cpu:.3f} x (best of each)")
     static = _static_scene_bytes()
     print(f"of the recording: {static / 1e6:.2f} MB = {100 * static / size:.0f}% is the static "
           "scene (the robot's URDF meshes, the table, styles), logged once per file")
     _bench_ik()
+
+
+def _with_cpu(call: object) -> dict:
+    """``call()``'s result dict, with the process CPU time it took (all threads) as cpu_s:
+    steadier than the wall clock on a loaded machine."""
+    started = time.process_time()
+    result = call()
+    result["cpu_s"] = time.process_time() - started
+    return result
 
 
 def _groot2_episode(tree: Path, folder: Path, *, groot: bool) -> dict:
