@@ -201,8 +201,8 @@ def _with_cpu(call: object) -> dict:
 
 def _groot2_episode(tree: Path, folder: Path, *, groot: bool) -> dict:
     """The same episode served to a polling Groot2 client (``groot``) or logged to a .btlog."""
+    from placing_bt.commands.bench_groot2 import watched_trial
     from placing_bt.commands.trial import TrialSpec
-    from placing_bt.groot2.overhead import watched_trial
 
     spec = TrialSpec(tree=tree, ports={"in_hand_deg": "30"})
     return watched_trial(spec, folder=folder, groot=groot, btlog=not groot)

@@ -47,7 +47,7 @@ def run_plan(plan: Plan, *, tree: Path | None = None, out_dir: Path | None = Non
 
         spec = TrialSpec(tree=Path(tree), ports=plan.ports, nodes=plan.nodes, seed=plan.seed,
                          record=recording, max_sim_time=plan.max_sim_time, robot=robot)
-        outcome = _run(spec, [hook, *hooks], holder, plan, str(tree), json_path)
+        outcome = _run(spec, hook, holder, plan, str(tree), json_path, extra_hooks=hooks)
         outcome.checks = [*check_expectation(plan.expect, outcome),
                           *check_safety(plan.expect.safety, outcome, json_path, recording,
                                         verify=verify)]
@@ -56,13 +56,14 @@ def run_plan(plan: Plan, *, tree: Path | None = None, out_dir: Path | None = Non
     return outcome
 
 
-def _run(spec: Any, hooks: list[Callable[[Any, Any, Any], None]], holder: dict[str, Injector],
-         plan: Plan, tree: str, json_path: Path) -> Outcome:
+def _run(spec: Any, hook: Callable[[Any, Any, Any], None], holder: dict[str, Injector],
+         plan: Plan, tree: str, json_path: Path, *,
+         extra_hooks: Sequence[Callable[[Any, Any, Any], None]] = ()) -> Outcome:
     from placing_bt.commands.trial import run_trial
 
     result, escaped = None, None
     try:
-        result = run_trial(spec, hooks=hooks).result
+        result = run_trial(spec, hooks=[hook, *extra_hooks]).result
     except BadInput:
         raise
     except Exception as error:  # noqa: BLE001 - an escaped exception is an outcome to report

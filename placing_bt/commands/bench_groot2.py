@@ -1,5 +1,5 @@
-"""What ``--groot`` (watched by a client polling at 20 Hz, as Groot2 does) and ``--btlog`` add
-to a run's wall time: ``watched_trial`` runs one trial so, for ``placing-bt bench episode``."""
+"""``placing-bt bench episode``'s Groot2 runs: what ``--groot`` (watched by a client polling at
+20 Hz, as Groot2 does) and ``--btlog`` add to a run; ``watched_trial`` runs one trial so."""
 
 from __future__ import annotations
 
