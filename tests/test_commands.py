@@ -149,6 +149,10 @@ def test_bench_episode_prints_the_readmes_figures(capsys: pytest.CaptureFixture[
     assert static, out
     assert 0.0 < float(static.group(1)) < float(record.group(3))
     assert re.search(rf"20-seed IK: median {NUMBER} ms, p90 {NUMBER} ms over \d+ solves", out)
+    for option in (r"--groot \(a client polling at 20 Hz\)", "--btlog"):
+        watched = re.search(rf"with {option}: SUCCESS, {NUMBER} s simulated in {NUMBER} s wall = "
+                            rf"{NUMBER} x without .*process CPU time {NUMBER} x", out)
+        assert watched and float(watched.group(4)) > 0.0, out
 
 
 @pytest.mark.parametrize("args", [["bench", "world", "--seconds", "0"],
