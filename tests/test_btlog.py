@@ -19,7 +19,7 @@ import zmq
 from btcpp_oracle import PERIOD_S, btcpp_available
 from groot2_harness import Client, Pair, canonical, free_port_pair
 from test_btcpp_conformance import CASES as CONFORMANCE_CASES
-from test_groot2 import CASES
+from test_groot2 import CASES, stubbed_placing_tree
 
 from placing_bt.groot2 import protocol
 from placing_bt.groot2.btlog import MAGIC, read_btlog
@@ -37,7 +37,8 @@ def _uid_map(xml: str) -> dict[str, str]:
             for tag, attributes in canonical(xml) if "_uid" in dict(attributes)}
 
 
-TREES = [*CASES, *(case for case in CONFORMANCE_CASES if not case.timed)]
+TREES = [*CASES, stubbed_placing_tree(),
+         *(case for case in CONFORMANCE_CASES if not case.timed)]
 
 
 @pytest.mark.parametrize("case", TREES, ids=[case.name for case in TREES])

@@ -37,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @dataclass(frozen=True)
 class TreesCase(Case):
-    """A case with further <BehaviorTree>s beside Main (subtrees)."""
+    """A case with further <BehaviorTree>s (subtrees) and models beside Main."""
 
     extra: str = ""
 
@@ -99,6 +99,56 @@ CASES = [
               '<Fallback name="fb"><AlwaysFailure/><C name="second"/></Fallback></Sequence>',
               {"A": "R,S", "B": "S", "C": "R,S"}, 4, extra=SUBTREES),
 ]
+
+
+def stubbed_placing_tree() -> TreesCase:
+    """trees/place_cylinder.xml and its lib/place.xml as one document, every leaf of ours
+    replaced by a scripted ``Stub`` of the same name (BT.CPP knows none of our nodes); the
+    composites, the SubTree with its remapping, literal port and model are kept."""
+    from placing_bt.behaviours.control import BTCPP_BUILTINS
+
+    parser = etree.XMLParser(remove_comments=True)
+    main = etree.parse(str(ROOT / "trees" / "place_cylinder.xml"), parser).getroot()
+    lib = etree.parse(str(ROOT / "trees" / "lib" / "place.xml"), parser).getroot()
+    parts = []
+    for document in (main, lib):
+        for child in document:
+            if child.tag == "BehaviorTree":
+                for element in child.iter():
+                    if (element is not child and len(element) == 0
+                            and element.tag not in BTCPP_BUILTINS and element.tag != "SubTree"):
+                        name = element.get("name")
+                        element.attrib.clear()
+                        element.tag, element.attrib["name"] = "Stub", name
+                parts.append(etree.tostring(child, encoding="unicode"))
+            elif child.tag == "TreeNodesModel" and document is lib:
+                parts.append(etree.tostring(child, encoding="unicode"))
+    body = etree.fromstring(parts[0])
+    inner = "".join(etree.tostring(node, encoding="unicode") for node in body)
+    return TreesCase("place_cylinder_stubbed", inner, {"Stub": "R,S,R,S"}, 24,
+                     extra="\n".join(parts[1:]))
+
+
+def test_the_placing_tree_with_stub_leaves_serves_like_btcpp() -> None:
+    case = stubbed_placing_tree()
+    both = Pair(case)
+    try:
+        theirs, ours = both.ask(protocol.FULLTREE)
+        assert canonical(ours) == canonical(theirs)
+        assert len(canonical(ours)) > 15
+        done = False
+        for _tick in range(case.ticks):
+            statuses = both.ask(protocol.STATUS)
+            assert statuses[1] == statuses[0]
+            # "place" holds the literal retract="0.1", as BT.CPP stores it
+            boards = both.ask(protocol.BLACKBOARD, b"place")
+            assert boards[1] == boards[0], (decoded(boards[0]), decoded(boards[1]))
+            done = dict(protocol.unpack_status_buffer(statuses[1]))[1] == 12
+            both.tick()
+        assert done  # the whole placing tree ran to SUCCESS on both
+        assert decoded(boards[1])["place"]["retract"] == "0.1"
+    finally:
+        both.close()
 
 
 @pytest.fixture(params=CASES, ids=[case.name for case in CASES])

@@ -59,7 +59,7 @@ class TreeLayout:
         self.loaded = loaded
         self.palette = palette
         self.classes = {cls: tag for tag, cls in palette.items()}
-        self.definitions = _definitions(Path(loaded.file), search_path)
+        self.definitions, self.subtree_defaults = _definitions(Path(loaded.file), search_path)
         self.nodes: list[LayoutNode] = []
         self.subtrees: list[Subtree] = []
         self.by_behaviour: dict[int, LayoutNode] = {}
@@ -183,10 +183,13 @@ def _elements(element: etree._Element) -> list[etree._Element]:
     return [child for child in element if isinstance(child.tag, str)]
 
 
-def _definitions(path: Path, search_path: tuple[Path, ...]) -> dict[str, etree._Element]:
-    """Every <BehaviorTree> of ``path`` and the files it includes, by ID (the loader has
-    already checked them: this only finds them again)."""
+def _definitions(path: Path, search_path: tuple[Path, ...]
+                 ) -> tuple[dict[str, etree._Element], dict[str, dict[str, str]]]:
+    """Every <BehaviorTree> of ``path`` and the files it includes, by ID, and the input-port
+    defaults of each <TreeNodesModel> SubTree model (the loader has already checked them: this
+    only finds them again)."""
     found: dict[str, etree._Element] = {}
+    defaults: dict[str, dict[str, str]] = {}
     pending, seen = [path.resolve()], set()
     while pending:
         current = pending.pop()
@@ -199,7 +202,13 @@ def _definitions(path: Path, search_path: tuple[Path, ...]) -> dict[str, etree._
                 found.setdefault(str(child.get("ID")), child)
             elif child.tag == "include" and child.get("path"):
                 pending.append(_include(current, str(child.get("path")), search_path))
-    return found
+            elif child.tag == "TreeNodesModel":
+                for model in child.findall("SubTree"):
+                    defaults.setdefault(str(model.get("ID")), {
+                        str(port.get("name")): str(port.get("default"))
+                        for port in model.findall("input_port")
+                        if port.get("default") is not None})
+    return found, defaults
 
 
 def _include(current: Path, text: str, search_path: tuple[Path, ...]) -> Path:

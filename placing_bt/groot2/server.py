@@ -100,6 +100,8 @@ class Groot2Server:
         self._publisher_lock = threading.Lock()
         self._declared = {index: _declared_keys(layout, index)
                           for index in range(len(layout.subtrees))}
+        self._literals = {index: _literal_remappings(layout, index)
+                          for index in range(len(layout.subtrees))}
         monitor.listeners.append(self.on_transition)
 
     # --- life ------------------------------------------------------------------------------
@@ -306,6 +308,7 @@ class Groot2Server:
         scope = self.layout.subtrees[index].scope
         prefix = scope.rstrip("/") + "/"
         values: dict[str, Any] = dict.fromkeys(self._declared[index])
+        values.update(self._literals[index])
         for key, value in storage.items():
             if key.startswith(prefix) and key not in _BOOKKEEPING:
                 local = key[len(prefix):]
@@ -411,6 +414,23 @@ def _declared_keys(layout: TreeLayout, index: int) -> set[str]:
             if owner == index:
                 keys.add(key)
     return keys
+
+
+def _literal_remappings(layout: TreeLayout, index: int) -> dict[str, str]:
+    """What BT.CPP stores as strings in a subtree's blackboard when it builds the tree: the
+    instance's literal port values (``retract="0.1"``) and the literal defaults of the
+    subtree model's ports the instance leaves unset (without _autoremap)."""
+    if index == 0:
+        return {}
+    instance = _instance_node(layout, index).element
+    given = {name: text for name, text in instance.attrib.items()
+             if not name.startswith("_") and name not in ("name", "ID")}
+    if instance.get("_autoremap", "false").lower() not in ("true", "1"):
+        for name, text in layout.subtree_defaults.get(layout.subtrees[index].tree_id,
+                                                      {}).items():
+            given.setdefault(name, text)
+    return {name: text for name, text in given.items()
+            if not (len(text) >= 3 and text.startswith("{") and text.endswith("}"))}
 
 
 def _owner(layout: TreeLayout, index: int, key: str) -> int:
