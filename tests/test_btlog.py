@@ -12,6 +12,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -60,6 +61,27 @@ def test_btlog_matches_btcpps_file_logger(tmp_path: Path, case: object) -> None:
     assert {stamp % round(PERIOD_S * 1e6) for stamp in stamps} == {0}
     assert stamps[-1] <= round((case.ticks + 1) * PERIOD_S * 1e6)
     assert not list(tmp_path.glob(".*partial*"))
+
+
+TIMED = [case for case in CONFORMANCE_CASES if case.timed]
+
+
+@pytest.mark.parametrize("case", TIMED, ids=[case.name for case in TIMED])
+def test_btlog_of_timed_trees_matches_btcpp(tmp_path: Path, case: object) -> None:
+    """Timeout, Delay, Sleep: BT.CPP's timers run on the wall clock, so BT.CPP is ticked on
+    the fixed schedule of ``btcpp_oracle`` (tick k at t0 + k * PERIOD_S, ``tick_exactly_once``)
+    and ours on the robot clock at k * PERIOD_S; every duration lies half a period from a tick."""
+    theirs, ours = tmp_path / "btcpp.btlog", tmp_path / "ours.btlog"
+    both = Pair(case, serve=False, btlogs=(theirs, ours))
+    start = time.monotonic()
+    for tick in range(case.ticks):
+        delay = start + tick * PERIOD_S - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        both.btcpp.tree.tick_exactly_once()
+        both.ours.tick()
+    both.close()
+    assert read_btlog(ours).changes() == read_btlog(theirs).changes()
 
 
 def _run(*extra: str, **kwargs: object) -> subprocess.Popen:
