@@ -457,3 +457,24 @@ def test_a_real_run_is_watched_from_start_to_success(tmp_path: Path) -> None:
     assert [change for change in log.changes() if change[0] == 1][-2:] == [
         (1, protocol.RUNNING, protocol.SUCCESS), (1, protocol.SUCCESS, protocol.IDLE)]
     assert log.transitions[-1][0] == pytest.approx(report["sim_time_s"] * 1e6, abs=2e4)
+
+
+@pytest.mark.parametrize("name", ["place_cylinder.xml", "place_with_recovery.xml",
+                                  "household/tidy_table.xml", "household/tidy_if_free.xml"])
+def test_every_node_of_a_shipped_tree_has_one_uid(name: str) -> None:
+    from placing_bt.commands.trial import palette
+    from placing_bt.groot2.layout import TreeLayout
+    from placing_bt.trees import load_tree
+
+    nodes = palette()
+    loaded = load_tree(ROOT / "trees" / name, palette=nodes)
+    layout = TreeLayout(loaded, palette=nodes)
+    behaviours = list(loaded.root.iterate())
+    assert sorted(layout.node_of(b).uid for b in behaviours) == list(
+        range(1, len(behaviours) + 1))
+    written = canonical(layout.xml())
+    assert sorted(int(dict(attributes)["_uid"]) for tag, attributes in written
+                  if tag != "BehaviorTree") == list(range(1, len(behaviours) + 1))
+    # each subtree instance is one <BehaviorTree> of the XML, with its instance path
+    assert [dict(attributes)["_fullpath"] for tag, attributes in written
+            if tag == "BehaviorTree"] == [subtree.instance for subtree in layout.subtrees]
