@@ -12,13 +12,10 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import zmq
-
 from placing_bt.diagnostics import BadInput
 from placing_bt.groot2.btlog import BtlogWriter
 from placing_bt.groot2.layout import TreeLayout
 from placing_bt.groot2.monitor import StatusMonitor
-from placing_bt.groot2.server import Groot2Server
 
 
 class Session:
@@ -30,7 +27,7 @@ class Session:
         self.btlog = btlog
         self.palette = palette
         self.search_path = search_path
-        self.server: Groot2Server | None = None
+        self.server: Any = None  # a Groot2Server with --groot
         self.writer: BtlogWriter | None = None
         self.monitor: StatusMonitor | None = None
 
@@ -38,6 +35,12 @@ class Session:
         layout = TreeLayout(loaded, palette=self.palette, search_path=self.search_path)
         monitor = self.monitor = StatusMonitor(layout, clock=robot)
         if self.port is not None:
+            try:  # only --groot needs ZeroMQ (the `groot` extra); --btlog does not
+                import zmq
+
+                from placing_bt.groot2.server import Groot2Server
+            except ImportError:
+                raise BadInput("--groot needs pyzmq: pip install 'placing-bt[groot]'") from None
             server = Groot2Server(layout, monitor, port=self.port)
             try:
                 server.start()
