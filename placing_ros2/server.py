@@ -37,6 +37,7 @@ import numpy as np
 
 from placing_bt import interrupts
 from placing_bt.diagnostics import BadInput
+from placing_bt.output_files import write_atomically
 from placing_bt.robot import ARM_JOINTS, TORSO_JOINT
 from placing_ros2 import messages
 from placing_ros2.config import Ros2Config, load_config
@@ -363,6 +364,6 @@ def run_server(args: argparse.Namespace) -> int:
     with interrupts.deferred():
         if args.report:
             report = server.settle_report(settle=args.settle)
-            interrupts.write_text_atomically(args.report, json.dumps(report, indent=2) + "\n")
+            write_atomically(args.report, json.dumps(report, indent=2) + "\n")
         server.close()
     return 0

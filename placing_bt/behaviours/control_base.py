@@ -63,9 +63,31 @@ def standard(cls: NodeType) -> NodeType:
 
 
 # --- SKIPPED and the wake-up signal --------------------------------------------------------
+PreTickHook = Callable[[Behaviour], "Status | None"]
+_pre_tick: list[PreTickHook] = []
+
+
+def add_pre_tick_hook(hook: PreTickHook) -> None:
+    """Call ``hook(child)`` before a parent ticks a child (BT.CPP's ``setPreTickFunction``,
+    for every node: the Groot2 monitor and its breakpoints); SUCCESS or FAILURE from it
+    stands for the child's tick, which then does not happen."""
+    _pre_tick.append(hook)
+
+
+def remove_pre_tick_hook(hook: PreTickHook) -> None:
+    if hook in _pre_tick:
+        _pre_tick.remove(hook)
+
+
 def tick_node(node: Behaviour) -> TickGenerator:
     """Tick ``node`` (a child); its result: a Status, or SKIPPED."""
     node.skipped = False  # type: ignore[attr-defined]
+    for hook in _pre_tick:
+        replaced = hook(node)
+        if replaced is Status.SUCCESS or replaced is Status.FAILURE:
+            set_outcome(node, replaced)
+            yield node
+            return replaced
     yield from node.tick()
     return SKIPPED if getattr(node, "skipped", False) else node.status
 

@@ -70,7 +70,10 @@ class Timeout(ControlDecorator):
         if (self.status is Status.RUNNING and self._limit > 0
                 and self.now() - self._t0 >= self._limit):
             return self.fail(f"timed out after {self._limit:g} s")
-        return (yield from self.tick_child())
+        outcome = yield from self.tick_child()
+        if outcome in (Status.SUCCESS, Status.FAILURE):
+            self.halt_child()  # BT.CPP resets a finished child
+        return outcome
 
 
 @standard
@@ -99,7 +102,10 @@ class Delay(ControlDecorator):
     def run(self) -> TickGenerator:
         if self.now() - self._t0 < self._delay:
             return Status.RUNNING
-        return (yield from self.tick_child())
+        outcome = yield from self.tick_child()
+        if outcome in (Status.SUCCESS, Status.FAILURE):
+            self.halt_child()  # BT.CPP resets a finished child
+        return outcome
 
 
 class _Loop(ControlDecorator):
@@ -196,6 +202,8 @@ class Inverter(ControlDecorator):
 
     def run(self) -> TickGenerator:
         outcome = yield from self.tick_child()
+        if outcome in (Status.SUCCESS, Status.FAILURE):
+            self.halt_child()  # BT.CPP resets a finished child (IDLE again, as Groot2 shows)
         if outcome is Status.SUCCESS:
             return self.fail("child succeeded (inverted)")
         return Status.SUCCESS if outcome is Status.FAILURE else outcome
@@ -207,7 +215,10 @@ class ForceSuccess(ControlDecorator):
 
     def run(self) -> TickGenerator:
         outcome = yield from self.tick_child()
-        return outcome if outcome in (Status.RUNNING, SKIPPED) else Status.SUCCESS
+        if outcome in (Status.RUNNING, SKIPPED):
+            return outcome
+        self.halt_child()  # BT.CPP resets a finished child
+        return Status.SUCCESS
 
 
 @standard
@@ -218,6 +229,7 @@ class ForceFailure(ControlDecorator):
         outcome = yield from self.tick_child()
         if outcome in (Status.RUNNING, SKIPPED):
             return outcome
+        self.halt_child()  # BT.CPP resets a finished child
         return self.fail(f"forced failure (child returned {outcome.name})")
 
 
@@ -233,12 +245,11 @@ class KeepRunningUntilFailure(ControlDecorator):
 
     def run(self) -> TickGenerator:
         outcome = yield from self.tick_child()
-        if outcome is Status.SUCCESS:
-            self.halt_child()
-            return Status.RUNNING
+        if outcome in (Status.SUCCESS, Status.FAILURE):
+            self.halt_child()  # BT.CPP resets the child after either result
         if outcome is SKIPPED:
             return Status.RUNNING
-        return outcome
+        return Status.RUNNING if outcome is Status.SUCCESS else outcome
 
 
 @standard
@@ -466,5 +477,8 @@ class SubTreeNode(ControlDecorator):
         self.tree_id = tree_id
 
     def run(self) -> TickGenerator:
-        return (yield from self.tick_child())
+        outcome = yield from self.tick_child()
+        if outcome in (Status.SUCCESS, Status.FAILURE):
+            self.halt_child()  # BT.CPP resets the subtree once it is done (IDLE again)
+        return outcome
 

@@ -23,7 +23,8 @@ SUITE = shipped.folder("faults")
 
 
 def run_plan(plan: Plan, *, tree: Path | None = None, out_dir: Path | None = None,
-             verify: bool = True, robot: str = DEFAULT_ROBOT) -> Outcome:
+             verify: bool = True, robot: str = DEFAULT_ROBOT,
+             hooks: Sequence[Callable[[Any, Any, Any], None]] = ()) -> Outcome:
     """Run ``plan`` on ``tree`` (default: the plan's), write JSON + recording, check it all.
 
     Bad input (the tree, a port, the plan's node globs) raises BadInput / PlanError.
@@ -49,7 +50,7 @@ def run_plan(plan: Plan, *, tree: Path | None = None, out_dir: Path | None = Non
         spec = TrialSpec(tree=Path(tree), ports=plan.ports, nodes=plan.nodes, seed=plan.seed,
                          record=recording, max_sim_time=plan.max_sim_time, robot=robot,
                          origins=plan.origins)
-        outcome = _run(spec, hook, holder, plan, str(tree), json_path)
+        outcome = _run(spec, hook, holder, plan, str(tree), json_path, extra_hooks=hooks)
         if outcome.status == "INTERRUPTED":
             # Stopped by the user, not by the fault: nothing to judge, and nothing (such as
             # verifying the recording) may delay the end of the command.
@@ -81,12 +82,13 @@ def _folder(out: Path) -> Iterator[Path]:
 
 
 def _run(spec: Any, hook: Callable[[Any, Any, Any], None], holder: dict[str, Injector],
-         plan: Plan, tree: str, json_path: Path) -> Outcome:
+         plan: Plan, tree: str, json_path: Path, *,
+         extra_hooks: Sequence[Callable[[Any, Any, Any], None]] = ()) -> Outcome:
     from placing_bt.commands.trial import run_trial
 
     result, escaped = None, None
     try:
-        result = run_trial(spec, hooks=[hook]).result
+        result = run_trial(spec, hooks=[hook, *extra_hooks]).result
     except BadInput:
         raise
     except Exception as error:  # noqa: BLE001 - an escaped exception is an outcome to report

@@ -17,6 +17,7 @@ from placing_bt.faults.checks import Outcome
 from placing_bt.faults.node_coverage import coverage, coverage_json, coverage_text
 from placing_bt.faults.plan import Plan
 from placing_bt.faults.reader import load_plan
+from placing_bt.groot2 import options as groot2_options
 from placing_bt.output_files import write_atomically
 
 
@@ -37,6 +38,7 @@ def add_subcommand(sub: Any) -> None:
     parser.add_argument("--out", type=Path, help="keep the JSON results and recordings here")
     parser.add_argument("--json", metavar="FILE", help="write the report as JSON")
     parser.add_argument("--quiet", action="store_true", help="only the verdict")
+    groot2_options.add_options(parser)
     add_robot_option(parser)
     parser.set_defaults(func=cmd_inject)
 
@@ -51,6 +53,10 @@ Exit codes: 0 the expectation held (coverage: every plan passed), 1 it did not, 
 
 def cmd_inject(args: argparse.Namespace) -> int:
     try:
+        if args.coverage and (args.groot is not None or args.btlog is not None):
+            print("placing-bt inject: --groot and --btlog watch the run of one plan (TREE "
+                  "PLAN), not --coverage", file=sys.stderr)
+            return 2
         if args.coverage:
             return _cmd_coverage(args)
         if args.tree is None or args.plan is None:
@@ -58,7 +64,16 @@ def cmd_inject(args: argparse.Namespace) -> int:
             return 2
         plan = load_plan(args.plan)
         _check_outputs(args, plans=[plan], tree=args.tree)
-        outcome = run_plan(plan, tree=args.tree, out_dir=args.out, robot=args.robot)
+        watch = _groot2_session(args)
+        try:
+            outcome = run_plan(plan, tree=args.tree, out_dir=args.out, robot=args.robot,
+                               hooks=[watch] if watch else ())
+        except BaseException:
+            if watch is not None:
+                watch.discard()
+            raise
+        if watch is not None:
+            watch.close()  # a complete .btlog
     except (BadInput, inputs.InputError) as error:
         print(f"placing-bt: {error}", file=sys.stderr)
         return 2
@@ -70,8 +85,19 @@ def cmd_inject(args: argparse.Namespace) -> int:
     return 0 if outcome.passed else 1
 
 
+def _groot2_session(args: argparse.Namespace) -> Any:
+    """The ``--groot``/``--btlog`` hook of the plan's run (None without them)."""
+    if args.groot is None and args.btlog is None:
+        return None
+    from placing_bt.commands.trial import palette
+    from placing_bt.groot2.session import Session
+
+    return Session(port=args.groot, btlog=groot2_options.check_btlog(args.btlog),
+                   palette=palette(args.robot))
+
+
 def _check_outputs(args: argparse.Namespace, *, plans: list[Plan], tree: Path | None) -> None:
-    """--json and --out are checked before any plan runs (raises InputError) against every
+    """--json, --btlog and --out are checked before any plan runs (raises InputError) against every
     file the plans read: the plans, their trees (``tree`` instead, if given) with includes
     and weights, and the shipped data. --out gets each plan's NAME.json and NAME.rrd."""
     read: list[Path] = [plan.path for plan in plans]
@@ -82,7 +108,7 @@ def _check_outputs(args: argparse.Namespace, *, plans: list[Plan], tree: Path | 
     if args.coverage and args.tree is not None:  # the tree reported on
         read += trial_inputs(Path(args.tree))
     known = inputs.Inputs(read)
-    inputs.check_outputs({"--json": args.json}, inputs=known)
+    inputs.check_outputs({"--json": args.json, "--btlog": args.btlog}, inputs=known)
     if args.out is not None:
         writes = [f"{plan.name}{suffix}" for plan in plans for suffix in (".json", ".rrd")]
         inputs.check_output_folder("--out", args.out, writes=writes, inputs=known)
