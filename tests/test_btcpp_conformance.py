@@ -382,7 +382,7 @@ def test_switch_matches_a_scripting_enum(tmp_path: Path) -> None:
 ])
 def test_a_loop_over_a_text_entry_leaves_it_whole(tag: str, text: str, last: str) -> None:
     """BT.CPP 4.10 parses a text entry into a private queue each time the loop starts
-    (include/behaviortree_cpp/decorators/loop_node.h, "Accept string values ... Issue #1065"):
+    (include/behaviortree_cpp/decorators/loop_node.h, "Accept string values", BT.CPP issue #1065):
     the entry stays the text, so a second loop over it iterates again. behaviortreepy's 4.8.2
     predates this and runs these loops otherwise."""
     xml = (f'<Sequence><Script code="q:=\'{text}\'"/>'

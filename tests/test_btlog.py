@@ -144,7 +144,7 @@ def test_inject_writes_the_btlog_of_its_faulted_run(tmp_path: Path) -> None:
     from placing_bt.commands.cli import main
 
     btlog = tmp_path / "inject.btlog"
-    plan = ROOT / "tests" / "faults" / "plain_move_arm_raises.toml"
+    plan = ROOT / "faults" / "plain_move_arm_raises.toml"
     assert main(["inject", str(ROOT / "trees" / "place_cylinder.xml"), str(plan),
                  "--btlog", str(btlog), "--quiet"]) == 0  # the plan's expectation held
     log = read_btlog(btlog)

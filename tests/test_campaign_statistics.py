@@ -100,6 +100,7 @@ def test_summary_counts_equal_the_rows_of_results_csv(tmp_path) -> None:
             + [row("cylinder", "pca", success=False)] * 2
             + [row("pringles", "pca", success=True)] * 5
             + [row("pringles", "pca", success=False)])
+    rows = [{**values, "repeat": str(i)} for i, values in enumerate(rows)]  # one row a trial
     write_rows(tmp_path / "results.csv", rows)
     read = read_rows(tmp_path / "results.csv")
     cells = [Cell(1, "cylinder", "oracle"), Cell(1, "cuboid", "oracle"),

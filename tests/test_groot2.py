@@ -171,12 +171,7 @@ def test_fulltree_status_and_blackboards_match_btcpp_every_tick(pair: Pair) -> N
         pair.tick()
 
 
-# Known divergence of our scripting from BT.CPP 4.8.2: an integer written to an entry that
-# first held a double stays an integer here (BT.CPP stores 9.0).
-_DIVERGES = {"switch_default_and_numbers": "our scripting keeps v := 9 an integer in a "
-                                           "double entry; BT.CPP stores 9.0"}
-CONFORMANCE = [pytest.param(case, id=case.name, marks=[pytest.mark.xfail(
-                   strict=True, reason=_DIVERGES[case.name])] if case.name in _DIVERGES else [])
+CONFORMANCE = [pytest.param(case, id=case.name)
                for case in CONFORMANCE_CASES if not case.timed]
 
 

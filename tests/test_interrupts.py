@@ -21,7 +21,7 @@ from signal_support import BIN, MARK, REPO, start_waiting, verify_recording, wai
 
 from placing_bt import interrupts
 
-SUITE = REPO / "tests" / "faults"
+SUITE = REPO / "faults"
 PLANS = ["plain_calibrate_nan", "plain_ik_no_solution", "estimate_nan_aborts"]
 
 

@@ -33,7 +33,7 @@ from placing_bt.output_files import NoSpaceError, partial_path, write_atomically
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED_WEIGHTS = REPO / "models" / "placenet-tactile.pt"
 CATALOGUE = REPO / "sim_world" / "objects.toml"
-PLAN = REPO / "tests" / "faults" / "descent_dead_taxels.toml"
+PLAN = REPO / "faults" / "descent_dead_taxels.toml"
 
 
 def cli(*args: str | Path) -> int:
