@@ -14,7 +14,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SCANNED = sorted(
-    [*(ROOT / "docs").rglob("*.md"), *(ROOT / "models").rglob("*.md"),
+    [ROOT / "README.md", ROOT / "CHANGELOG.md",
+     *(ROOT / "docs").rglob("*.md"), *(ROOT / "models").rglob("*.md"),
      *(path for suffix in ("*.py", "*.toml", "*.xml", "*.md")
        for path in (ROOT / "tests").rglob(suffix) if path.name != Path(__file__).name)])
 
@@ -22,7 +23,7 @@ SCANNED = sorted(
 WORDS = (
     (r"\b(this|that|an? earlier|earlier|the previous|previous|the last|next|a later|later|"
      r"each|every|one|the first|the second) (round|sitting|session)s?\b", "when the work was done"),
-    (r"\bround \d+\b|\bsessions?\b|\bsittings?\b", "a sitting of work"),
+    (r"\bround \d+\b|\bsessions?\b(?!\.py)|\bsittings?\b", "a sitting of work"),
     (r"\bbriefs?\b", "a brief"),
     (r"\bthe issue\b|(?<!BT\.CPP )\bissues? #?\d+", "an issue of the project"),
     (r"(?<![\w.])/(work|home|root|Users|mnt|opt)/", "a path of a developer's machine"),
@@ -46,7 +47,7 @@ def _problems(path: Path, *, root: Path = ROOT) -> list[str]:
 
 def test_something_is_scanned() -> None:
     names = {path.relative_to(ROOT).as_posix() for path in SCANNED}
-    assert {"docs/TESTING.md", "models/ideal/placenet-tactile.md", "tests/conftest.py"} <= names
+    assert {"README.md", "docs/TESTING.md", "models/ideal/placenet-tactile.md", "tests/conftest.py"} <= names
 
 
 @pytest.mark.parametrize("text,caught", [
