@@ -10,12 +10,14 @@ loaders, which report file:line; the rules for every input are listed in docs/IN
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import re
 import stat
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
+from placing_bt import shipped
 from placing_bt.output_files import NAME_MAX_BYTES
 from placing_bt.ports import SEED_RANGE, Range
 
@@ -67,10 +69,18 @@ def read_regular_file(path: Path, *, limit: int, what: str) -> bytes:
 
 
 # --- the inputs of a command -------------------------------------------------------------------
-REPO = Path(__file__).resolve().parents[1]
-SHIPPED_INPUTS: tuple[Path, ...] = (REPO / "trees", REPO / "models", REPO / "sim_world")
+def _package_folder(name: str) -> Path:
+    """A top-level package's folder, found without importing it (sim_world imports PyBullet)."""
+    spec = importlib.util.find_spec(name)
+    assert spec is not None and spec.origin is not None, name
+    return Path(spec.origin).parent
+
+
+SHIPPED_INPUTS: tuple[Path, ...] = (*(shipped.folder(kind) for kind in shipped.KINDS),
+                                    _package_folder("sim_world"))
 """What every command may read whatever it is given: the tree library, the shipped weights
-(every sensor profile's), the object catalogue, the placing poses and the meshes."""
+(every sensor profile's), the fault suite, the object catalogue, the placing poses and the
+meshes (in a checkout or an installed wheel alike)."""
 MAX_INPUT_FILES = 200_000  # files listed under input folders (a dataset's shards)
 
 
