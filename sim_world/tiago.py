@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
+from sim_world.urdf_merge import physics_model
+
 FINGER_TRAVEL = 0.045  # m per finger
 PAD_SIZE = (0.095, 0.006, 0.095)  # foam: along approach, thickness, across
 PAD_CENTRE_X = 0.15  # pad centre along the approach axis from wrist_ft_tool_link
@@ -27,6 +29,14 @@ BACKING_THICKNESS = 0.006
 # Links whose collision shapes can matter for placing; the rest of TIAGo never reaches the
 # table and colliding them would only cost time.
 COLLIDING_LINKS = ("arm_4_link", "arm_5_link", "arm_6_link", "arm_7_link")
+
+# The physics model (``physics=True``): only these joints move (the wheels and the head are
+# held still), and only these fixed links stay links (their contacts and poses are read); the
+# other fixed links are merged into their parents (sim_world/urdf_merge.py).
+MOVING_JOINTS = ("torso_lift_joint", *(f"arm_{i}_joint" for i in range(1, 8)),
+                 "gripper_left_finger_joint", "gripper_right_finger_joint")
+KEPT_FIXED_LINKS = ("gripper_link", "gripper_grasping_frame", "gripper_left_pad_link",
+                    "gripper_right_pad_link")
 
 
 @dataclass(frozen=True)
@@ -49,9 +59,12 @@ def source_urdf() -> Path:
     return example_robot_data_share() / "robots/tiago_description/robots/tiago_no_hand.urdf"
 
 
-def robot_urdf(cache_dir: Path | None = None) -> Path:
-    """Write (if needed) and return the TIAGo + Myrmex gripper URDF."""
+def robot_urdf(cache_dir: Path | None = None, *, physics: bool = False) -> Path:
+    """Write (if needed) and return the TIAGo + Myrmex gripper URDF; ``physics``: the model
+    Bullet simulates (``MOVING_JOINTS`` move, fixed links merged but ``KEPT_FIXED_LINKS``)."""
     text = build_urdf_text()
+    if physics:
+        text = physics_model(text, movable=MOVING_JOINTS, keep=KEPT_FIXED_LINKS)
     digest = hashlib.sha1(text.encode()).hexdigest()[:12]
     folder = cache_dir or Path(os.environ.get("PLACING_BT_CACHE", tempfile.gettempdir()))
     folder = Path(folder) / "placing_bt"

@@ -72,6 +72,13 @@ class WorldConfig:
     dt: float = 1.0 / 200.0
     sample_period: float = 0.01  # pads and F/T at 100 Hz
     solver_iterations: int = 100
+    # The solver stops before solver_iterations once an iteration changes the impulses by less
+    # than this (squared, summed; Bullet's default 1e-7 runs all of them on a held object).
+    solver_residual_threshold: float = 1e-4
+    cone_friction: bool = False  # Bullet's friction cone; False: the two-direction pyramid
+    # The body Bullet simulates: True, TIAGo with the wheels and head held and the fixed links
+    # nothing reads merged (tiago.robot_urdf(physics=True)); False, the full model.
+    merged_model: bool = True
     grip_force: float = 20.0  # N per finger
     table: TableConfig = field(default_factory=TableConfig)
     sensor: str = DEFAULT_PROFILE  # sensor-and-grasp profile (sim_world/sensor_profiles.py)
@@ -80,6 +87,13 @@ class WorldConfig:
     arm_max_force: float = 150.0
     torso_max_velocity: float = 0.07
     finger_max_velocity: float = 0.1
+
+
+# The physics settings before the merged model and the solver's early stop (docs/SIMULATION.md,
+# "Physics settings and their speed"): ``replace(WorldConfig(), **BASELINE_PHYSICS)`` is that
+# world, for benchmarks against it in one run.
+BASELINE_PHYSICS: dict[str, object] = {"merged_model": False, "solver_residual_threshold": 1e-7,
+                                       "cone_friction": True}
 
 
 @dataclass(frozen=True)
@@ -168,8 +182,11 @@ class SimWorld:
         b.setGravity(0, 0, -9.81)
         b.setPhysicsEngineParameter(fixedTimeStep=self.config.dt,
                                     numSolverIterations=self.config.solver_iterations,
+                                    solverResidualThreshold=self.config.solver_residual_threshold,
+                                    enableConeFriction=int(self.config.cone_friction),
                                     deterministicOverlappingPairs=1)
-        self.robot_id = b.loadURDF(str(self._urdf), useFixedBase=True,
+        model = tiago.robot_urdf(physics=True) if self.config.merged_model else self._urdf
+        self.robot_id = b.loadURDF(str(model), useFixedBase=True,
                                    flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
         self._joint = {}
         self._link = {}
