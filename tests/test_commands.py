@@ -133,6 +133,19 @@ def test_bench_world_prints_its_ratios(capsys: pytest.CaptureFixture[str]) -> No
     assert float(re.search(rf"placing-like motion RTF:\s+{NUMBER}", out).group(1)) > 0
 
 
+def test_bench_world_against_the_baseline_physics_prints_three_ratios(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "world", "--baseline-physics", "--seconds", "0.2", "--pairs", "1"]) == 0
+    out = capsys.readouterr().out
+    for label in ("physics only", "with pads at 100 Hz", "placing-like motion"):
+        found = re.search(rf"{label}:\s+{NUMBER} \(baseline physics\s+{NUMBER}\) = {NUMBER} x",
+                          out)
+        assert found, out
+        new, old, ratio = (float(found.group(index)) for index in (1, 2, 3))
+        assert new > 0 and old > 0
+        assert ratio == pytest.approx(new / old, rel=0.02, abs=0.01)
+
+
 def test_bench_episode_prints_the_readmes_figures(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "episode", "--pairs", "1"]) == 0
     out = capsys.readouterr().out
@@ -156,3 +169,9 @@ def test_bench_episode_prints_the_readmes_figures(capsys: pytest.CaptureFixture[
 def test_bench_refuses_bad_options(args: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     assert main(args) == 2
     assert "--seconds must be > 0 and --pairs >= 1" in capsys.readouterr().err
+
+
+def test_bench_refuses_the_baseline_physics_where_nothing_is_simulated(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "trees", "--baseline-physics"]) == 2
+    assert "--baseline-physics is for world and episode, not trees" in capsys.readouterr().err

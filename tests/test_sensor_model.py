@@ -106,10 +106,12 @@ def test_statistics_on_synthetic_images() -> None:
     assert calibration.hot_rim_rate(lone) == pytest.approx(1 / 120)
 
 
-def test_realistic_profile_lands_in_the_real_ranges() -> None:
+@pytest.mark.parametrize("seed", [0, 17, 23])
+def test_realistic_profile_lands_in_the_real_ranges(seed: int) -> None:
     """A few simulated grasps per training object (lean): every image statistic of
-    real-myrmex inside the real range, and the reading drops at table contact."""
-    grasps = [calibration.simulate_grasp(name=name, index=index, seed=0, sensor="realistic",
+    real-myrmex inside the real range, and the reading drops at table contact; seeds 17 and
+    23 are the ones the physics settings are checked at (docs/SIMULATION.md)."""
+    grasps = [calibration.simulate_grasp(name=name, index=index, seed=seed, sensor="realistic",
                                          contact=index == 0)
               for name in calibration.TRAINING_OBJECTS for index in range(3)]
     stats = calibration.statistics(grasps)

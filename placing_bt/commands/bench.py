@@ -4,9 +4,13 @@ world:   physics-only steps/s; steps/s with both pads sampled at 100 Hz; one tac
          against a bare ``rayTestBatch`` of the same 512 rays, on the default (realistic) and
          the ideal sensor profile, for a cylinder and a box; real-time factor of placing-like
          motion (arm + torso) with tactile on.
+         ``--baseline-physics``: instead, the physics alone, with the pads and the placing-like
+         motion, each on the world's physics and on ``BASELINE_PHYSICS`` (the settings before
+         the merged model), alternately in one run, and their ratios.
 episode: a full oracle placing run of trees/place_cylinder.xml: real-time factor, the
          executive's share (ticking + blackboard) of the wall time, the 20-seed IK time, and
-         the wall time with ``--record`` against without.
+         the wall time with ``--record`` against without. ``--baseline-physics``: instead,
+         episodes on the world's physics and on ``BASELINE_PHYSICS`` alternately, and the ratio.
 trees:   loading a generated 16,000-node tree file (unnamed siblings, the loader's worst case)
          against lxml parsing the same bytes and against constructing as many py_trees
          behaviours the default way (our nodes skip its uuid4 and logger until first use:
@@ -19,13 +23,17 @@ campaign: trials per minute on the pool vs on Ray (``placing_bt.commands.bench_c
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import gc
 import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 
@@ -140,6 +148,73 @@ def _placing_motion_rtf(world, seconds: float) -> float:
         world.command_torso(z0 - 0.02 * np.sin(np.pi * s))
         world.advance(0.01)
     return seconds / (time.perf_counter() - started)
+
+
+@contextlib.contextmanager
+def physics(changes: dict[str, object]) -> Iterator[None]:
+    """Every ``SimWorld`` made inside gets ``WorldConfig(**changes)`` by default (the
+    backends and commands build their worlds with the default configuration)."""
+    from sim_world import world as world_module
+
+    config = functools.partial(world_module.WorldConfig, **changes)
+    with mock.patch.object(world_module, "WorldConfig", config):
+        yield
+
+
+def _physics_figures(seconds: float) -> dict[str, float]:
+    """Physics-only and pads-on steps/s and the placing-like motion's real-time factor, each on
+    a fresh world (the handover is not timed)."""
+    physics_only = _world(sample_period=1e9)
+    bare = _steps_per_second(physics_only, int(seconds * 200))
+    physics_only.close()
+    world = _world()
+    sampled = _steps_per_second(world, int(seconds * 200))
+    world.close()
+    world = _world()
+    rtf = _placing_motion_rtf(world, seconds)
+    world.close()
+    return {"physics": bare / 200, "pads": sampled / 200, "motion": rtf}
+
+
+def bench_world_against_baseline(seconds: float, repeats: int) -> None:
+    """The world's physics against ``BASELINE_PHYSICS``, alternately, best of ``repeats``."""
+    from sim_world.world import BASELINE_PHYSICS
+
+    figures: dict[str, list[dict[str, float]]] = {"new": [], "baseline": []}
+    for _ in range(repeats):  # alternate, so that load on the machine hits both alike
+        figures["new"].append(_physics_figures(seconds))
+        with physics(BASELINE_PHYSICS):
+            figures["baseline"].append(_physics_figures(seconds))
+    labels = {"physics": "physics only", "pads": "with pads at 100 Hz",
+              "motion": "placing-like motion"}
+    print(f"real-time factors, best of {repeats} alternating runs of {seconds:g} s simulated:")
+    for key, label in labels.items():
+        new = max(run[key] for run in figures["new"])
+        old = max(run[key] for run in figures["baseline"])
+        print(f"{label + ':':<22} {new:6.2f} (baseline physics {old:6.2f}) = {new / old:.2f} x")
+
+
+def bench_episode_against_baseline(pairs: int) -> None:
+    """Episodes on the world's physics and on ``BASELINE_PHYSICS``, alternately."""
+    from placing_bt.commands.trial import TrialSpec, run_trial
+    from sim_world.world import BASELINE_PHYSICS
+
+    spec = TrialSpec(tree=REPO / "trees" / "place_cylinder.xml", ports={"in_hand_deg": "30"})
+    run_trial(spec)  # warm-up: imports, the IK model
+    runs: dict[str, list] = {"new": [], "baseline": []}
+    for _ in range(pairs):
+        runs["new"].append(run_trial(spec).result)
+        with physics(BASELINE_PHYSICS):
+            runs["baseline"].append(run_trial(spec).result)
+    best = {key: min(results, key=lambda r: r.wall_time_s) for key, results in runs.items()}
+    for key, result in best.items():
+        print(f"episode, {key + ' physics:':<17} {result.status}, {result.sim_time_s:.2f} s "
+              f"simulated in {result.wall_time_s:.2f} s wall: real-time factor "
+              f"{result.sim_time_s / result.wall_time_s:.2f}")
+    new, old = best["new"], best["baseline"]
+    ratio = (new.sim_time_s / new.wall_time_s) / (old.sim_time_s / old.wall_time_s)
+    print(f"episode real-time factor: {ratio:.2f} x the baseline physics (best of {pairs} "
+          "alternating pairs)")
 
 
 def bench_episode(pairs: int = 3) -> None:
@@ -334,12 +409,16 @@ def bench_tree_scripting(loads: int = 150) -> None:
 
 
 def main(what: str, *, seconds: float = 10.0, pairs: int = 3,
-         against: str | None = None) -> int:
+         against: str | None = None, baseline_physics: bool = False) -> int:
     if what == "campaign":
         from placing_bt.commands.bench_campaign import bench_campaign
 
         return bench_campaign()
-    if what == "world":
+    if what == "world" and baseline_physics:
+        bench_world_against_baseline(seconds, pairs)
+    elif what == "episode" and baseline_physics:
+        bench_episode_against_baseline(pairs)
+    elif what == "world":
         bench_world(seconds)
     elif what == "trees":
         bench_trees(against=against)
