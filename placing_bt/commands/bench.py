@@ -165,15 +165,16 @@ def _physics_figures(seconds: float) -> dict[str, float]:
     """Physics-only and pads-on steps/s and the placing-like motion's real-time factor, each on
     a fresh world (the handover is not timed)."""
     physics_only = _world(sample_period=1e9)
-    bare = _steps_per_second(physics_only, int(seconds * 200))
+    dt = physics_only.config.dt
+    bare = _steps_per_second(physics_only, round(seconds / dt))
     physics_only.close()
     world = _world()
-    sampled = _steps_per_second(world, int(seconds * 200))
+    sampled = _steps_per_second(world, round(seconds / dt))
     world.close()
     world = _world()
     rtf = _placing_motion_rtf(world, seconds)
     world.close()
-    return {"physics": bare / 200, "pads": sampled / 200, "motion": rtf}
+    return {"physics": bare * dt, "pads": sampled * dt, "motion": rtf}
 
 
 def bench_world_against_baseline(seconds: float, repeats: int) -> None:
