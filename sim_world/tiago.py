@@ -59,12 +59,15 @@ def source_urdf() -> Path:
     return example_robot_data_share() / "robots/tiago_description/robots/tiago_no_hand.urdf"
 
 
-def robot_urdf(cache_dir: Path | None = None, *, physics: bool = False) -> Path:
+def robot_urdf(cache_dir: Path | None = None, *, physics: bool = False,
+               visuals: bool = True) -> Path:
     """Write (if needed) and return the TIAGo + Myrmex gripper URDF; ``physics``: the model
-    Bullet simulates (``MOVING_JOINTS`` move, fixed links merged but ``KEPT_FIXED_LINKS``)."""
+    Bullet simulates (``MOVING_JOINTS`` move, fixed links merged but ``KEPT_FIXED_LINKS``),
+    with its visual shapes only if ``visuals`` (a GUI draws them)."""
     text = build_urdf_text()
     if physics:
-        text = physics_model(text, movable=MOVING_JOINTS, keep=KEPT_FIXED_LINKS)
+        text = physics_model(text, movable=MOVING_JOINTS, keep=KEPT_FIXED_LINKS,
+                             visuals=visuals)
     digest = hashlib.sha1(text.encode()).hexdigest()[:12]
     folder = cache_dir or Path(os.environ.get("PLACING_BT_CACHE", tempfile.gettempdir()))
     folder = Path(folder) / "placing_bt"

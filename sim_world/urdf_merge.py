@@ -19,10 +19,16 @@ from collections.abc import Collection
 import numpy as np
 
 
-def physics_model(text: str, *, movable: Collection[str], keep: Collection[str]) -> str:
+def physics_model(text: str, *, movable: Collection[str], keep: Collection[str],
+                  visuals: bool = True) -> str:
     """The URDF ``text`` with joints outside ``movable`` fixed and fixed links outside
-    ``keep`` merged into their parents."""
+    ``keep`` merged into their parents; without ``visuals`` (nothing draws Bullet's bodies, as
+    in DIRECT mode), no visual shapes: loading the meshes is most of a load's time."""
     root = ET.fromstring(text)
+    if not visuals:
+        for link in root.findall("link"):
+            for visual in link.findall("visual"):
+                link.remove(visual)
     for joint in root.findall("joint"):
         if joint.get("type") != "fixed" and joint.get("name") not in movable:
             joint.set("type", "fixed")

@@ -77,7 +77,8 @@ class WorldConfig:
     solver_residual_threshold: float = 1e-4
     cone_friction: bool = False  # Bullet's friction cone; False: the two-direction pyramid
     # The body Bullet simulates: True, TIAGo with the wheels and head held and the fixed links
-    # nothing reads merged (tiago.robot_urdf(physics=True)); False, the full model.
+    # nothing reads merged, without visual shapes unless in a GUI (tiago.robot_urdf(physics=
+    # True)); False, the full model.
     merged_model: bool = True
     grip_force: float = 20.0  # N per finger
     table: TableConfig = field(default_factory=TableConfig)
@@ -131,6 +132,7 @@ class SimWorld:
         self.seed = seed
         self._rng = np.random.default_rng(seed)
         mode = pybullet.GUI if gui else pybullet.DIRECT
+        self._gui = gui
         self.bullet = PhysicsClient(connection_mode=mode)
         self._urdf = tiago.robot_urdf()
         self.poses = load_placing_poses()
@@ -185,7 +187,8 @@ class SimWorld:
                                     solverResidualThreshold=self.config.solver_residual_threshold,
                                     enableConeFriction=int(self.config.cone_friction),
                                     deterministicOverlappingPairs=1)
-        model = tiago.robot_urdf(physics=True) if self.config.merged_model else self._urdf
+        model = (tiago.robot_urdf(physics=True, visuals=self._gui) if self.config.merged_model
+                 else self._urdf)
         self.robot_id = b.loadURDF(str(model), useFixedBase=True,
                                    flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
         self._joint = {}

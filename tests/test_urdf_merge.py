@@ -60,6 +60,15 @@ def test_a_merge_adds_mass_centre_and_inertia_and_moves_shapes_and_child_joints(
         pytest.approx([0.0, 0.2, 0.5])
 
 
+def test_without_visuals_no_link_keeps_a_visual_shape() -> None:
+    text = TWO_BOXES.replace("<collision>", "<visual><geometry><sphere radius='0.1'/></geometry>"
+                                            "</visual><collision>")
+    assert ET.fromstring(physics_model(text, movable=("bc",), keep=())).findall("link/visual")
+    root = ET.fromstring(physics_model(text, movable=("bc",), keep=(), visuals=False))
+    assert not root.findall("link/visual")
+    assert len(root.findall("link/collision")) == 2
+
+
 def test_joints_outside_movable_become_fixed_and_kept_links_stay() -> None:
     root = ET.fromstring(physics_model(TWO_BOXES, movable=(), keep=("b",)))
     assert [link.get("name") for link in root.findall("link")] == ["a", "b"]
