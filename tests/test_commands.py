@@ -138,8 +138,8 @@ def test_bench_world_against_the_baseline_physics_prints_three_ratios(
     assert main(["bench", "world", "--baseline-physics", "--seconds", "0.2", "--pairs", "1"]) == 0
     out = capsys.readouterr().out
     for label in ("physics only", "with pads at 100 Hz", "placing-like motion"):
-        found = re.search(rf"{label}:\s+{NUMBER} \(baseline physics\s+{NUMBER}\) = {NUMBER} x",
-                          out)
+        found = re.search(rf"{label}:\s+{NUMBER} \(baseline physics\s+{NUMBER}\) = {NUMBER} x"
+                          rf"  \(by CPU time {NUMBER} x\)", out)
         assert found, out
         new, old, ratio = (float(found.group(index)) for index in (1, 2, 3))
         assert new > 0 and old > 0

@@ -162,19 +162,24 @@ def physics(changes: dict[str, object]) -> Iterator[None]:
 
 
 def _physics_figures(seconds: float) -> dict[str, float]:
-    """Physics-only and pads-on steps/s and the placing-like motion's real-time factor, each on
-    a fresh world (the handover is not timed)."""
-    physics_only = _world(sample_period=1e9)
-    dt = physics_only.config.dt
-    bare = _steps_per_second(physics_only, round(seconds / dt))
-    physics_only.close()
-    world = _world()
-    sampled = _steps_per_second(world, round(seconds / dt))
-    world.close()
-    world = _world()
-    rtf = _placing_motion_rtf(world, seconds)
-    world.close()
-    return {"physics": bare * dt, "pads": sampled * dt, "motion": rtf}
+    """Real-time factors of the physics alone, with the pads on and of the placing-like
+    motion, each on a fresh world (the handover is not timed), by the wall clock and by this
+    process's CPU time (``*_cpu``: what a loaded machine's other work does not inflate)."""
+    figures: dict[str, float] = {}
+    for key, changes in (("physics", {"sample_period": 1e9}), ("pads", {}), ("motion", {})):
+        world = _world(**changes)
+        dt = world.config.dt
+        wall, cpu = time.perf_counter(), time.process_time()
+        if key == "motion":
+            _placing_motion_rtf(world, seconds)
+        else:
+            for _ in range(round(seconds / dt)):
+                world.step()
+        simulated = round(seconds / dt) * dt if key != "motion" else seconds
+        figures[key] = simulated / (time.perf_counter() - wall)
+        figures[f"{key}_cpu"] = simulated / max(time.process_time() - cpu, 1e-9)
+        world.close()
+    return figures
 
 
 def bench_world_against_baseline(seconds: float, repeats: int) -> None:
@@ -192,7 +197,10 @@ def bench_world_against_baseline(seconds: float, repeats: int) -> None:
     for key, label in labels.items():
         new = max(run[key] for run in figures["new"])
         old = max(run[key] for run in figures["baseline"])
-        print(f"{label + ':':<22} {new:6.2f} (baseline physics {old:6.2f}) = {new / old:.2f} x")
+        cpu = (max(run[f"{key}_cpu"] for run in figures["new"])
+               / max(run[f"{key}_cpu"] for run in figures["baseline"]))
+        print(f"{label + ':':<22} {new:6.2f} (baseline physics {old:6.2f}) = {new / old:.2f} x"
+              f"  (by CPU time {cpu:.2f} x)")
 
 
 def bench_episode_against_baseline(pairs: int) -> None:
@@ -203,10 +211,17 @@ def bench_episode_against_baseline(pairs: int) -> None:
     spec = TrialSpec(tree=REPO / "trees" / "place_cylinder.xml", ports={"in_hand_deg": "30"})
     run_trial(spec)  # warm-up: imports, the IK model
     runs: dict[str, list] = {"new": [], "baseline": []}
-    for _ in range(pairs):
-        runs["new"].append(run_trial(spec).result)
+    cpu: dict[str, list[float]] = {"new": [], "baseline": []}
+
+    def episode(key: str) -> None:
+        started = time.process_time()
+        runs[key].append(run_trial(spec).result)
+        cpu[key].append(runs[key][-1].sim_time_s / (time.process_time() - started))
+
+    for _ in range(pairs):  # alternate, so that load on the machine hits both alike
+        episode("new")
         with physics(BASELINE_PHYSICS):
-            runs["baseline"].append(run_trial(spec).result)
+            episode("baseline")
     best = {key: min(results, key=lambda r: r.wall_time_s) for key, results in runs.items()}
     for key, result in best.items():
         print(f"episode, {key + ' physics:':<17} {result.status}, {result.sim_time_s:.2f} s "
@@ -214,8 +229,8 @@ def bench_episode_against_baseline(pairs: int) -> None:
               f"{result.sim_time_s / result.wall_time_s:.2f}")
     new, old = best["new"], best["baseline"]
     ratio = (new.sim_time_s / new.wall_time_s) / (old.sim_time_s / old.wall_time_s)
-    print(f"episode real-time factor: {ratio:.2f} x the baseline physics (best of {pairs} "
-          "alternating pairs)")
+    print(f"episode real-time factor: {ratio:.2f} x the baseline physics (by CPU time "
+          f"{max(cpu['new']) / max(cpu['baseline']):.2f} x; best of {pairs} alternating pairs)")
 
 
 def bench_episode(pairs: int = 3) -> None:
