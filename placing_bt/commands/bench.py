@@ -161,45 +161,66 @@ def physics(changes: dict[str, object]) -> Iterator[None]:
         yield
 
 
-def _physics_figures(seconds: float) -> dict[str, float]:
-    """Real-time factors of the physics alone, with the pads on and of the placing-like
-    motion, each on a fresh world (the handover is not timed), by the wall clock and by this
-    process's CPU time (``*_cpu``: what a loaded machine's other work does not inflate)."""
-    figures: dict[str, float] = {}
-    for key, changes in (("physics", {"sample_period": 1e9}), ("pads", {}), ("motion", {})):
-        world = _world(**changes)
-        dt = world.config.dt
-        wall, cpu = time.perf_counter(), time.process_time()
-        if key == "motion":
-            _placing_motion_rtf(world, seconds)
-        else:
-            for _ in range(round(seconds / dt)):
-                world.step()
-        simulated = round(seconds / dt) * dt if key != "motion" else seconds
-        figures[key] = simulated / (time.perf_counter() - wall)
-        figures[f"{key}_cpu"] = simulated / max(time.process_time() - cpu, 1e-9)
+CHUNK_SECONDS = 0.1  # simulated per timed chunk of --baseline-physics
+
+
+def _motion_chunk(world, start: tuple, seconds: float) -> None:
+    """The next ``CHUNK_SECONDS`` of the placing-like motion (``_placing_motion_rtf``'s)."""
+    q0, z0, t0 = start
+    end = world.time() + CHUNK_SECONDS - 1e-9
+    while world.time() < end:
+        s = ((world.time() - t0) / seconds) % 1.0
+        world.command_arm(q0 + 0.4 * np.sin(np.pi * s) * np.array([0, 0, 0, 0, 0, 0.5, 1.0]))
+        world.command_torso(z0 - 0.02 * np.sin(np.pi * s))
+        world.advance(0.01)
+
+
+def _chunk_times(kind: str, seconds: float, baseline: dict[str, object]) -> dict[str, list]:
+    """Wall and CPU seconds of each chunk, the two physics in lockstep: chunk i of the new
+    world, then chunk i of the baseline world, so that load on the machine hits both alike."""
+    changes = {"sample_period": 1e9} if kind == "physics" else {}
+    worlds = {"new": _world(**changes)}
+    with physics(baseline):
+        worlds["baseline"] = _world(**changes)
+    starts = {key: (w.arm_positions(), w.torso_position(), w.time()) for key, w in worlds.items()}
+    times: dict[str, list] = {key: [] for key in worlds}
+    for _ in range(max(1, round(seconds / CHUNK_SECONDS))):
+        for key, world in worlds.items():
+            wall, cpu = time.perf_counter(), time.process_time()
+            if kind == "motion":
+                _motion_chunk(world, starts[key], seconds)
+            else:
+                for _ in range(round(CHUNK_SECONDS / world.config.dt)):
+                    world.step()
+            times[key].append((time.perf_counter() - wall, time.process_time() - cpu))
+    for world in worlds.values():
         world.close()
-    return figures
+    return times
 
 
 def bench_world_against_baseline(seconds: float, repeats: int) -> None:
-    """The world's physics against ``BASELINE_PHYSICS``, alternately, best of ``repeats``."""
+    """The world's physics against ``BASELINE_PHYSICS`` in lockstep chunks of 0.1 s simulated:
+    the real-time factors from the median chunk, the ratio as the median of the chunks' ratios
+    (by the wall clock, and by this process's CPU time, which other work on a loaded machine
+    does not inflate)."""
     from sim_world.world import BASELINE_PHYSICS
 
-    figures: dict[str, list[dict[str, float]]] = {"new": [], "baseline": []}
-    for _ in range(repeats):  # alternate, so that load on the machine hits both alike
-        figures["new"].append(_physics_figures(seconds))
-        with physics(BASELINE_PHYSICS):
-            figures["baseline"].append(_physics_figures(seconds))
     labels = {"physics": "physics only", "pads": "with pads at 100 Hz",
               "motion": "placing-like motion"}
-    print(f"real-time factors, best of {repeats} alternating runs of {seconds:g} s simulated:")
-    for key, label in labels.items():
-        new = max(run[key] for run in figures["new"])
-        old = max(run[key] for run in figures["baseline"])
-        cpu = (max(run[f"{key}_cpu"] for run in figures["new"])
-               / max(run[f"{key}_cpu"] for run in figures["baseline"]))
-        print(f"{label + ':':<22} {new:6.2f} (baseline physics {old:6.2f}) = {new / old:.2f} x"
+    print(f"real-time factors over {repeats} x {seconds:g} s simulated, in lockstep chunks of "
+          f"{CHUNK_SECONDS:g} s with the baseline physics:")
+    for kind, label in labels.items():
+        times: dict[str, list] = {"new": [], "baseline": []}
+        for _ in range(repeats):
+            for key, values in _chunk_times(kind, seconds, BASELINE_PHYSICS).items():
+                times[key].extend(values)
+        new = CHUNK_SECONDS / statistics.median(t[0] for t in times["new"])
+        old = CHUNK_SECONDS / statistics.median(t[0] for t in times["baseline"])
+        wall = statistics.median(b[0] / n[0] for n, b in zip(times["new"], times["baseline"],
+                                                            strict=True))
+        cpu = statistics.median(b[1] / max(n[1], 1e-9) for n, b in
+                                zip(times["new"], times["baseline"], strict=True))
+        print(f"{label + ':':<22} {new:6.2f} (baseline physics {old:6.2f}) = {wall:.2f} x"
               f"  (by CPU time {cpu:.2f} x)")
 
 
