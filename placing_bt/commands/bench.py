@@ -156,7 +156,10 @@ def physics(changes: dict[str, object]) -> Iterator[None]:
     backends and commands build their worlds with the default configuration)."""
     from sim_world import world as world_module
 
-    config = functools.partial(world_module.WorldConfig, **changes)
+    real = world_module.WorldConfig
+    while isinstance(real, functools.partial):  # nested: the inner changes replace the outer
+        real = real.func
+    config = functools.partial(real, **changes)
     with mock.patch.object(world_module, "WorldConfig", config):
         yield
 
