@@ -106,19 +106,20 @@ def test_statistics_on_synthetic_images() -> None:
     assert calibration.hot_rim_rate(lone) == pytest.approx(1 / 120)
 
 
-@pytest.mark.parametrize("seed", [0, 17, 23])
-def test_realistic_profile_lands_in_the_real_ranges(seed: int) -> None:
+@pytest.mark.parametrize(("seed", "count"), [(0, 3), (17, 6), (23, 6)])
+def test_realistic_profile_lands_in_the_real_ranges(seed: int, count: int) -> None:
     """A few simulated grasps per training object (lean): every image statistic of
-    real-myrmex inside the real range, and the reading drops at table contact; seeds 17 and
-    23 are the ones the physics settings are checked at (docs/SIMULATION.md)."""
+    real-myrmex inside the real range, and the reading drops at table contact. Seeds 17 and
+    23 are the ones the physics settings are checked at (docs/SIMULATION.md, 20 grasps each);
+    here 6 grasps each, as 3 at seed 17 put the cuboid's row share at the range's edge."""
     grasps = [calibration.simulate_grasp(name=name, index=index, seed=seed, sensor="realistic",
                                          contact=index == 0)
-              for name in calibration.TRAINING_OBJECTS for index in range(3)]
+              for name in calibration.TRAINING_OBJECTS for index in range(count)]
     stats = calibration.statistics(grasps)
     inside = calibration.within(stats)
     assert set(inside) == set(calibration.REAL_RANGES)
     assert all(inside.values()), calibration.render(stats, sensor="realistic",
-                                                    grasps_per_object=3)
+                                                    grasps_per_object=count)
     assert stats["contact_drop_share"] == 1.0
 
 
