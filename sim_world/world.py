@@ -94,8 +94,8 @@ class WorldConfig:
 # The physics settings before the merged model and the solver's early stop (docs/SIMULATION.md,
 # "Physics settings and their speed"): ``replace(WorldConfig(), **BASELINE_PHYSICS)`` is that
 # world, for benchmarks against it in one run.
-BASELINE_PHYSICS: dict[str, object] = {"merged_model": False, "solver_residual_threshold": 1e-7,
-                                       "cone_friction": True}
+BASELINE_PHYSICS: dict[str, object] = {"merged_model": False, "solver_iterations": 100,
+                                       "solver_residual_threshold": 1e-7, "cone_friction": True}
 
 
 @dataclass(frozen=True)
