@@ -74,7 +74,7 @@ class WorldConfig:
     solver_iterations: int = 100
     # The solver stops before solver_iterations once an iteration changes the impulses by less
     # than this (squared, summed; Bullet's default is 1e-7). 1e-4 and 1e-5 made a mesh box's
-    # ray-cast image drift from the analytic box's (docs/SIMULATION.md).
+    # ray-cast image drift 17-35% from the analytic box's (docs/SIMULATION.md).
     solver_residual_threshold: float = 1e-6
     cone_friction: bool = False  # Bullet's friction cone; False: the two-direction pyramid
     # The body Bullet simulates: True, TIAGo with the wheels and head held and the fixed links
