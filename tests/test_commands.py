@@ -146,6 +146,18 @@ def test_bench_world_against_the_baseline_physics_prints_three_ratios(
         assert ratio > 0
 
 
+def test_bench_episode_against_the_baseline_physics_places_with_both(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "episode", "--baseline-physics", "--pairs", "1"]) == 0
+    out = capsys.readouterr().out
+    for key in ("new", "baseline"):
+        assert re.search(rf"episode, {key} physics:\s+SUCCESS, {NUMBER} s simulated in {NUMBER} s "
+                         rf"wall: real-time factor {NUMBER}", out), out
+    ratio = re.search(rf"episode real-time factor: {NUMBER} x the baseline physics \(by CPU time "
+                      rf"{NUMBER} x; best of 1 alternating pairs\)", out)
+    assert ratio and float(ratio.group(1)) > 0 and float(ratio.group(2)) > 0
+
+
 def test_bench_episode_prints_the_readmes_figures(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "episode", "--pairs", "1"]) == 0
     out = capsys.readouterr().out
