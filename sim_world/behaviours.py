@@ -17,6 +17,7 @@ from py_trees.common import Status
 from placing_bt.behaviours.base import NodeFailure, PortedBehaviour
 from placing_bt.palette import register
 from placing_bt.ports import SEED_RANGE, Range, at_least, input_port, output_port, positive
+from sim_world.physics_settings import DEFAULT_PHYSICS, PHYSICS
 from sim_world.sensor_profiles import DEFAULT_PROFILE, PROFILES
 from sim_world.world import (
     MAX_IN_HAND_DEG,
@@ -122,7 +123,8 @@ class SimHandover(_SimNode):
     """A person hands the object over: arm to ``arm_pose``, object in the open hand at
     ``in_hand_deg`` about the pad normal and ``offset`` along the approach axis, fingers close
     under force control, the object settles. ``sensor`` picks the sensor-and-grasp profile
-    (docs/SENSOR_MODEL.md): how the pads read and how the person's handover varies.
+    (docs/SENSOR_MODEL.md): how the pads read and how the person's handover varies; ``physics``
+    the physics settings (sim_world/physics_settings.py; a change rebuilds the world first).
 
     - RUNNING while the fingers close and the object settles (~0.75 s).
     - SUCCESS once it is held between both pads.
@@ -142,6 +144,8 @@ class SimHandover(_SimNode):
         input_port("seed", int, 0, "seed of the sensor noise for this trial", range=SEED_RANGE),
         input_port("sensor", str, DEFAULT_PROFILE, "sensor-and-grasp profile",
                    choices=tuple(PROFILES)),
+        input_port("physics", str, DEFAULT_PHYSICS, "physics settings (reference: the "
+                   "published tables'; fast: opt-in)", choices=tuple(PHYSICS)),
     )
 
     def start(self) -> None:
@@ -149,7 +153,7 @@ class SimHandover(_SimNode):
         spec = HandoverSpec(object=self.get("object"), in_hand_deg=self.get("in_hand_deg"),
                             offset=None if offset == 999.0 else offset,
                             arm_pose=self.get("arm_pose"), seed=self.get("seed"),
-                            sensor=self.get("sensor"))
+                            sensor=self.get("sensor"), physics=self.get("physics"))
         try:
             self.require_world().start_handover(spec, gripper=self.robot)
         except HandoverError as error:

@@ -1,6 +1,7 @@
 """The handover: a person puts the object in the open hand, the fingers close, it settles.
 
-``HandoverSpec`` is what was asked for (object, in-hand angle, offset, arm pose, profile);
+``HandoverSpec`` is what was asked for (object, in-hand angle, offset, arm pose, profile,
+physics);
 ``handover_placement`` is where the person actually put it (the profile's offsets and tilts);
 ``_HandoverProcess`` runs the handover as a small state machine on the world's steps (its
 ``world`` is a ``sim_world.world.SimWorld``, untyped here so the two modules do not import
@@ -35,6 +36,7 @@ class HandoverSpec:
     arm_pose: str | int = 0  # a placing pose name or index
     seed: int = 0
     sensor: str | None = None  # sensor-and-grasp profile (None: the world's)
+    physics: str | None = None  # physics settings (None: the world's; sim_world/physics_settings)
 
 
 class HandoverError(RuntimeError):

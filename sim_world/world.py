@@ -35,6 +35,12 @@ from sim_world.handover import (  # noqa: F401 - HandoverSpec/HandoverError/MAX_
 from sim_world.myrmex import MyrmexConfig, MyrmexPads, PadState
 from sim_world.objects import Catalogue, ObjectSpec, load_catalogue
 from sim_world.physics_client import PhysicsClient
+from sim_world.physics_settings import (
+    DEFAULT_PHYSICS,
+    PhysicsSettings,
+    UnknownPhysics,
+    physics_settings,
+)
 from sim_world.sensor_profiles import (
     DEFAULT_PROFILE,
     UnknownProfile,
@@ -71,16 +77,9 @@ class TableConfig:
 class WorldConfig:
     dt: float = 1.0 / 200.0
     sample_period: float = 0.01  # pads and F/T at 100 Hz
-    solver_iterations: int = 100
-    # The solver stops before solver_iterations once an iteration changes the impulses by less
-    # than this (squared, summed; Bullet's default is 1e-7). 1e-4 and 1e-5 made a mesh box's
-    # ray-cast image drift 17-35% from the analytic box's (docs/SIMULATION.md).
-    solver_residual_threshold: float = 1e-6
-    cone_friction: bool = False  # Bullet's friction cone; False: the two-direction pyramid
-    # The body Bullet simulates: True, TIAGo with the wheels and head held and the fixed links
-    # nothing reads merged, without visual shapes unless in a GUI (tiago.robot_urdf(physics=
-    # True)); False, the full model.
-    merged_model: bool = True
+    # Named physics settings (sim_world/physics_settings.py): the body Bullet simulates and
+    # its solver; "reference" is what every published table used.
+    physics: str = DEFAULT_PHYSICS
     grip_force: float = 20.0  # N per finger
     table: TableConfig = field(default_factory=TableConfig)
     sensor: str = DEFAULT_PROFILE  # sensor-and-grasp profile (sim_world/sensor_profiles.py)
@@ -89,13 +88,6 @@ class WorldConfig:
     arm_max_force: float = 150.0
     torso_max_velocity: float = 0.07
     finger_max_velocity: float = 0.1
-
-
-# The physics settings before the merged model and the solver's early stop (docs/SIMULATION.md,
-# "Physics settings and their speed"): ``replace(WorldConfig(), **BASELINE_PHYSICS)`` is that
-# world, for benchmarks against it in one run.
-BASELINE_PHYSICS: dict[str, object] = {"merged_model": False, "solver_iterations": 100,
-                                       "solver_residual_threshold": 1e-7, "cone_friction": True}
 
 
 @dataclass(frozen=True)
@@ -143,6 +135,7 @@ class SimWorld:
         self._handover: _HandoverProcess | None = None
         self.release_height: float | None = None  # m above the table when commanded open
         self.release_time: float | None = None
+        self.physics_settings: PhysicsSettings = physics_settings(self.config.physics)
         self._build()
         self.profile = sensor_profile(self.config.sensor)
         self.pads = MyrmexPads(pad_thickness=tiago.PAD_SIZE[1], config=self._pad_config(),
@@ -178,17 +171,41 @@ class SimWorld:
             self.pads = MyrmexPads(pad_thickness=tiago.PAD_SIZE[1],
                                    config=self._pad_config(), seed=self.seed)
 
+    # ------------------------------------------------------------------ physics settings
+    @property
+    def physics(self) -> str:
+        """The name of the physics settings in use (sim_world/physics_settings.py)."""
+        return self.physics_settings.name
+
+    def use_physics(self, name: str) -> None:
+        """Switch the physics settings: the world is rebuilt (robot, table) with them, so
+        only before anything is left on the table (HandoverError otherwise)."""
+        try:
+            settings = physics_settings(name)
+        except UnknownPhysics as error:
+            raise HandoverError(str(error)) from None
+        if settings is self.physics_settings:
+            return
+        if self.kept_objects:
+            raise HandoverError(f"physics '{name}' asked for with objects on the table "
+                                f"(physics '{self.physics}'): the physics is chosen before "
+                                "the first object is left on the table")
+        self.remove_object()
+        self.physics_settings = settings
+        self._build()
+
     # ------------------------------------------------------------------ construction
     def _build(self) -> None:
         b = self.bullet
         b.resetSimulation()
         b.setGravity(0, 0, -9.81)
+        settings = self.physics_settings
         b.setPhysicsEngineParameter(fixedTimeStep=self.config.dt,
-                                    numSolverIterations=self.config.solver_iterations,
-                                    solverResidualThreshold=self.config.solver_residual_threshold,
-                                    enableConeFriction=int(self.config.cone_friction),
+                                    numSolverIterations=settings.solver_iterations,
+                                    solverResidualThreshold=settings.solver_residual_threshold,
+                                    enableConeFriction=int(settings.cone_friction),
                                     deterministicOverlappingPairs=1)
-        model = (tiago.robot_urdf(physics=True, visuals=self._gui) if self.config.merged_model
+        model = (tiago.robot_urdf(physics=True, visuals=self._gui) if settings.merged_model
                  else self._urdf)
         self.robot_id = b.loadURDF(str(model), useFixedBase=True,
                                    flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
@@ -539,6 +556,8 @@ class SimWorld:
         _, q = self.pose_configuration(spec.arm_pose)
         if spec.sensor is not None:
             self.use_sensor(spec.sensor)
+        if spec.physics is not None:
+            self.use_physics(spec.physics)
         self.handover_spec = spec
         self.release_height = None  # m above the table when first commanded open
         self.release_time = None

@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
+import pybullet
 import pytest
 
-from sim_world.world import HandoverError, HandoverSpec, SimWorld
+from sim_world import tiago
+from sim_world import world as world_module
+from sim_world.physics_client import PhysicsClient
+from sim_world.physics_settings import DEFAULT_PHYSICS, PHYSICS, UnknownPhysics
+from sim_world.world import HandoverError, HandoverSpec, SimWorld, WorldConfig
 
 
 def in_hand(world: SimWorld) -> tuple[np.ndarray, np.ndarray]:
@@ -93,3 +100,92 @@ def test_same_seed_same_images_and_outcome() -> None:
         world.close()
     np.testing.assert_array_equal(images[0][0], images[1][0])
     np.testing.assert_array_equal(images[0][1], images[1][1])
+
+
+class _PreviousCallsClient(PhysicsClient):
+    """The Bullet client as the world used it before named physics settings existed: the
+    engine parameters set without a residual threshold or friction mode (Bullet's own)."""
+
+    def setPhysicsEngineParameter(self, **kwargs: object) -> None:  # noqa: N802 - Bullet's name
+        kwargs.pop("solverResidualThreshold", None)
+        kwargs.pop("enableConeFriction", None)
+        super().__getattr__("setPhysicsEngineParameter")(**kwargs)
+
+
+def _run_digest(config: WorldConfig | None = None, *, spec_physics: str | None = None) -> str:
+    """SHA-256 of a handover and 1.5 s of descent: both pads, the F/T and the object pose at
+    every 10 ms tick, bit for bit."""
+    world = SimWorld(seed=3, config=config)
+    try:
+        world.handover(HandoverSpec(object="cylinder", in_hand_deg=20.0, seed=4,
+                                    physics=spec_physics))
+        digest = hashlib.sha256()
+        for _ in range(150):
+            world.command_torso(world.torso_position() - 0.0005)
+            world.advance(0.01)
+            for values in (world.tactile().raw, world.wrench(), world.object_pose().position):
+                digest.update(np.ascontiguousarray(values, dtype=float).tobytes())
+        return digest.hexdigest()
+    finally:
+        world.close()
+
+
+def test_default_physics_is_bitwise_the_reference_and_fast_differs(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    default = _run_digest()
+    assert SimWorld(seed=0).physics == DEFAULT_PHYSICS == "reference"
+    assert _run_digest(WorldConfig(physics="reference")) == default
+    fast = _run_digest(WorldConfig(physics="fast"))
+    assert fast != default
+    # A world whose engine parameters leave the residual and the friction mode to Bullet (as
+    # before the settings were named) runs the same bits: reference states Bullet's defaults.
+    monkeypatch.setattr(world_module, "PhysicsClient", _PreviousCallsClient)
+    assert _run_digest() == default
+
+
+def test_reference_simulates_the_full_urdf_and_fast_the_merged_one() -> None:
+    worlds = {name: SimWorld(seed=0, config=WorldConfig(physics=name)) for name in PHYSICS}
+    try:
+        joints = {name: w.bullet.getNumJoints(w.robot_id) for name, w in worlds.items()}
+        full = pybullet.connect(pybullet.DIRECT)
+        try:
+            body = pybullet.loadURDF(str(tiago.robot_urdf()), useFixedBase=True,
+                                     physicsClientId=full)
+            assert joints["reference"] == pybullet.getNumJoints(body, physicsClientId=full)
+        finally:
+            pybullet.disconnect(full)
+        assert joints["fast"] < joints["reference"]
+    finally:
+        for world in worlds.values():
+            world.close()
+
+
+def test_a_handover_asking_for_other_physics_rebuilds_the_world() -> None:
+    world = SimWorld(seed=3)
+    try:
+        full = world.bullet.getNumJoints(world.robot_id)
+        world.handover(HandoverSpec(object="cylinder", in_hand_deg=20.0, seed=4, physics="fast"))
+        assert world.physics == "fast"
+        assert world.handover_state == "held"
+        assert world.bullet.getNumJoints(world.robot_id) < full
+    finally:
+        world.close()
+    # Deterministic: the same request gives the same bits, and a run that starts on the
+    # reference physics and asks for it at the handover is the default run.
+    assert _run_digest(spec_physics="fast") == _run_digest(spec_physics="fast")
+    assert _run_digest(spec_physics="reference") == _run_digest()
+
+
+def test_bad_physics_requests_are_refused() -> None:
+    with pytest.raises(UnknownPhysics, match="unknown physics 'bogus'; allowed: reference, fast"):
+        SimWorld(seed=0, config=WorldConfig(physics="bogus"))
+    world = SimWorld(seed=0)
+    try:
+        with pytest.raises(HandoverError, match="allowed: reference, fast"):
+            world.start_handover(HandoverSpec(object="cylinder", physics="bogus"))
+        world.put_on_table("cuboid", (0.6, 0.2))
+        with pytest.raises(HandoverError, match="physics is chosen before the first object"):
+            world.start_handover(HandoverSpec(object="cylinder", physics="fast"))
+        assert world.physics == "reference" and len(world.kept_objects) == 1
+    finally:
+        world.close()
