@@ -45,6 +45,7 @@ class RunResult:
     blackboard: dict[str, Any] = field(default_factory=dict)
     recording: str | None = None
     sensor: str | None = None  # the simulated sensor-and-grasp profile (None: not simulated)
+    physics: str | None = None  # the simulated physics settings (None: not simulated)
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=2, default=_jsonable)

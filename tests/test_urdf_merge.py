@@ -4,7 +4,6 @@ links and joints; a merge keeps mass, centre of mass and inertia."""
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from dataclasses import replace
 
 import numpy as np
 import pybullet
@@ -12,7 +11,7 @@ import pytest
 
 from sim_world import tiago
 from sim_world.urdf_merge import physics_model
-from sim_world.world import BASELINE_PHYSICS, SimWorld, WorldConfig
+from sim_world.world import SimWorld, WorldConfig
 
 TWO_BOXES = """<robot name="two">
   <link name="a"><inertial><origin xyz="0 0 0"/><mass value="2.0"/>
@@ -100,8 +99,8 @@ def _mass_and_centre(world: SimWorld) -> tuple[float, np.ndarray]:
 
 
 def test_the_physics_model_moves_the_same_bodies_as_the_full_tiago() -> None:
-    full = SimWorld(seed=0, config=replace(WorldConfig(), **BASELINE_PHYSICS))
-    merged = SimWorld(seed=0)
+    full = SimWorld(seed=0)  # the reference physics: the full URDF
+    merged = SimWorld(seed=0, config=WorldConfig(physics="fast"))
     try:
         movable = [merged.bullet.getJointInfo(merged.robot_id, index)[1].decode()
                    for index in range(merged.bullet.getNumJoints(merged.robot_id))

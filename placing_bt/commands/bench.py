@@ -4,13 +4,13 @@ world:   physics-only steps/s; steps/s with both pads sampled at 100 Hz; one tac
          against a bare ``rayTestBatch`` of the same 512 rays, on the default (realistic) and
          the ideal sensor profile, for a cylinder and a box; real-time factor of placing-like
          motion (arm + torso) with tactile on.
-         ``--baseline-physics``: instead, the physics alone, with the pads and the placing-like
-         motion, each on the world's physics and on ``BASELINE_PHYSICS`` (the settings before
-         the merged model), alternately in one run, and their ratios.
+         ``--compare-physics``: instead, the physics alone, with the pads and the placing-like
+         motion, each on the ``fast`` and on the ``reference`` physics settings
+         (sim_world/physics_settings.py), alternately in one run, and their ratios.
 episode: a full oracle placing run of trees/place_cylinder.xml: real-time factor, the
          executive's share (ticking + blackboard) of the wall time, the 20-seed IK time, and
-         the wall time with ``--record`` against without. ``--baseline-physics``: instead,
-         episodes on the world's physics and on ``BASELINE_PHYSICS`` alternately, and the ratio.
+         the wall time with ``--record`` against without. ``--compare-physics``: instead,
+         episodes on the ``fast`` and the ``reference`` physics alternately, and the ratio.
 trees:   loading a generated 16,000-node tree file (unnamed siblings, the loader's worst case)
          against lxml parsing the same bytes and against constructing as many py_trees
          behaviours the default way (our nodes skip its uuid4 and logger until first use:
@@ -151,20 +151,21 @@ def _placing_motion_rtf(world, seconds: float) -> float:
 
 
 @contextlib.contextmanager
-def physics(changes: dict[str, object]) -> Iterator[None]:
-    """Every ``SimWorld`` made inside gets ``WorldConfig(**changes)`` by default (the
-    backends and commands build their worlds with the default configuration)."""
+def built_with(physics: str) -> Iterator[None]:
+    """Every ``SimWorld`` made inside is built with the physics settings ``physics`` by default
+    (the backends and commands build their worlds with the default configuration), so that a
+    tree asking for them does not rebuild its world at the handover."""
     from sim_world import world as world_module
 
     real = world_module.WorldConfig
-    while isinstance(real, functools.partial):  # nested: the inner changes replace the outer
+    while isinstance(real, functools.partial):  # nested: the inner choice replaces the outer
         real = real.func
-    config = functools.partial(real, **changes)
-    with mock.patch.object(world_module, "WorldConfig", config):
+    with mock.patch.object(world_module, "WorldConfig", functools.partial(real, physics=physics)):
         yield
 
 
-CHUNK_SECONDS = 0.1  # simulated per timed chunk of --baseline-physics
+CHUNK_SECONDS = 0.1  # simulated per timed chunk of --compare-physics
+COMPARED = ("fast", "reference")  # --compare-physics: the opt-in settings, then the default
 
 
 def _motion_chunk(world, start: tuple, seconds: float) -> None:
@@ -178,13 +179,11 @@ def _motion_chunk(world, start: tuple, seconds: float) -> None:
         world.advance(0.01)
 
 
-def _chunk_times(kind: str, seconds: float, baseline: dict[str, object]) -> dict[str, list]:
-    """Wall and CPU seconds of each chunk, the two physics in lockstep: chunk i of the new
-    world, then chunk i of the baseline world, so that load on the machine hits both alike."""
+def _chunk_times(kind: str, seconds: float) -> dict[str, list]:
+    """Wall and CPU seconds of each chunk, the two physics in lockstep: chunk i of the fast
+    world, then chunk i of the reference world, so that load on the machine hits both alike."""
     changes = {"sample_period": 1e9} if kind == "physics" else {}
-    worlds = {"new": _world(**changes)}
-    with physics(baseline):
-        worlds["baseline"] = _world(**changes)
+    worlds = {name: _world(physics=name, **changes) for name in COMPARED}
     starts = {key: (w.arm_positions(), w.torso_position(), w.time()) for key, w in worlds.items()}
     times: dict[str, list] = {key: [] for key in worlds}
     for _ in range(max(1, round(seconds / CHUNK_SECONDS))):
@@ -201,60 +200,59 @@ def _chunk_times(kind: str, seconds: float, baseline: dict[str, object]) -> dict
     return times
 
 
-def bench_world_against_baseline(seconds: float, repeats: int) -> None:
-    """The world's physics against ``BASELINE_PHYSICS`` in lockstep chunks of 0.1 s simulated:
+def bench_world_compare_physics(seconds: float, repeats: int) -> None:
+    """The fast physics against the reference physics in lockstep chunks of 0.1 s simulated:
     the real-time factors from the median chunk, the ratio as the median of the chunks' ratios
     (by the wall clock, and by this process's CPU time, which other work on a loaded machine
     does not inflate)."""
-    from sim_world.world import BASELINE_PHYSICS
-
     labels = {"physics": "physics only", "pads": "with pads at 100 Hz",
               "motion": "placing-like motion"}
     print(f"real-time factors over {repeats} x {seconds:g} s simulated, in lockstep chunks of "
-          f"{CHUNK_SECONDS:g} s with the baseline physics:")
+          f"{CHUNK_SECONDS:g} s, fast physics (reference physics):")
     for kind, label in labels.items():
-        times: dict[str, list] = {"new": [], "baseline": []}
+        times: dict[str, list] = {name: [] for name in COMPARED}
         for _ in range(repeats):
-            for key, values in _chunk_times(kind, seconds, BASELINE_PHYSICS).items():
+            for key, values in _chunk_times(kind, seconds).items():
                 times[key].extend(values)
-        new = CHUNK_SECONDS / statistics.median(t[0] for t in times["new"])
-        old = CHUNK_SECONDS / statistics.median(t[0] for t in times["baseline"])
-        wall = statistics.median(b[0] / n[0] for n, b in zip(times["new"], times["baseline"],
-                                                            strict=True))
-        cpu = statistics.median(b[1] / max(n[1], 1e-9) for n, b in
-                                zip(times["new"], times["baseline"], strict=True))
-        print(f"{label + ':':<22} {new:6.2f} (baseline physics {old:6.2f}) = {wall:.2f} x"
-              f"  (by CPU time {cpu:.2f} x)")
+        fast = CHUNK_SECONDS / statistics.median(t[0] for t in times["fast"])
+        reference = CHUNK_SECONDS / statistics.median(t[0] for t in times["reference"])
+        pairs = list(zip(times["fast"], times["reference"], strict=True))
+        wall = statistics.median(r[0] / f[0] for f, r in pairs)
+        cpu = statistics.median(r[1] / max(f[1], 1e-9) for f, r in pairs)
+        print(f"{label + ':':<22} {fast:6.2f} (reference physics {reference:6.2f}) = "
+              f"{wall:.2f} x  (by CPU time {cpu:.2f} x)")
 
 
-def bench_episode_against_baseline(pairs: int) -> None:
-    """Episodes on the world's physics and on ``BASELINE_PHYSICS``, alternately."""
+def bench_episode_compare_physics(pairs: int) -> None:
+    """Episodes on the fast and on the reference physics, alternately."""
     from placing_bt.commands.trial import TrialSpec, run_trial
-    from sim_world.world import BASELINE_PHYSICS
 
-    spec = TrialSpec(tree=REPO / "trees" / "place_cylinder.xml", ports={"in_hand_deg": "30"})
-    run_trial(spec)  # warm-up: imports, the IK model
-    runs: dict[str, list] = {"new": [], "baseline": []}
-    cpu: dict[str, list[float]] = {"new": [], "baseline": []}
+    specs = {name: TrialSpec(tree=REPO / "trees" / "place_cylinder.xml",
+                             ports={"in_hand_deg": "30", "physics": name}) for name in COMPARED}
+    run_trial(specs["reference"])  # warm-up: imports, the IK model
+    runs: dict[str, list] = {name: [] for name in COMPARED}
+    cpu: dict[str, list[float]] = {name: [] for name in COMPARED}
 
     def episode(key: str) -> None:
         started = time.process_time()
-        runs[key].append(run_trial(spec).result)
+        with built_with(key):
+            runs[key].append(run_trial(specs[key]).result)
         cpu[key].append(runs[key][-1].sim_time_s / (time.process_time() - started))
 
     for _ in range(pairs):  # alternate, so that load on the machine hits both alike
-        episode("new")
-        with physics(BASELINE_PHYSICS):
-            episode("baseline")
+        for key in COMPARED:
+            episode(key)
     best = {key: min(results, key=lambda r: r.wall_time_s) for key, results in runs.items()}
     for key, result in best.items():
-        print(f"episode, {key + ' physics:':<17} {result.status}, {result.sim_time_s:.2f} s "
+        print(f"episode, {key + ' physics:':<18} {result.status}, {result.sim_time_s:.2f} s "
               f"simulated in {result.wall_time_s:.2f} s wall: real-time factor "
-              f"{result.sim_time_s / result.wall_time_s:.2f}")
-    new, old = best["new"], best["baseline"]
-    ratio = (new.sim_time_s / new.wall_time_s) / (old.sim_time_s / old.wall_time_s)
-    print(f"episode real-time factor: {ratio:.2f} x the baseline physics (by CPU time "
-          f"{max(cpu['new']) / max(cpu['baseline']):.2f} x; best of {pairs} alternating pairs)")
+              f"{result.sim_time_s / result.wall_time_s:.2f} (physics {result.physics})")
+    fast, reference = best["fast"], best["reference"]
+    ratio = ((fast.sim_time_s / fast.wall_time_s)
+             / (reference.sim_time_s / reference.wall_time_s))
+    print(f"episode real-time factor: {ratio:.2f} x the reference physics (by CPU time "
+          f"{max(cpu['fast']) / max(cpu['reference']):.2f} x; best of {pairs} alternating "
+          "pairs)")
 
 
 def bench_episode(pairs: int = 3) -> None:
@@ -449,15 +447,15 @@ def bench_tree_scripting(loads: int = 150) -> None:
 
 
 def main(what: str, *, seconds: float = 10.0, pairs: int = 3,
-         against: str | None = None, baseline_physics: bool = False) -> int:
+         against: str | None = None, compare_physics: bool = False) -> int:
     if what == "campaign":
         from placing_bt.commands.bench_campaign import bench_campaign
 
         return bench_campaign()
-    if what == "world" and baseline_physics:
-        bench_world_against_baseline(seconds, pairs)
-    elif what == "episode" and baseline_physics:
-        bench_episode_against_baseline(pairs)
+    if what == "world" and compare_physics:
+        bench_world_compare_physics(seconds, pairs)
+    elif what == "episode" and compare_physics:
+        bench_episode_compare_physics(pairs)
     elif what == "world":
         bench_world(seconds)
     elif what == "trees":

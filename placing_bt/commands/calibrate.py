@@ -25,8 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim_world.myrmex import COLS, ROWS
+from sim_world.physics_settings import DEFAULT_PHYSICS, PHYSICS, physics_problem
 from sim_world.sensor_profiles import PROFILES
-from sim_world.world import HandoverError, HandoverSpec, SimWorld
+from sim_world.world import HandoverError, HandoverSpec, SimWorld, WorldConfig
 
 # Real ranges read off the authors' plots (docs/SENSOR_MODEL.md): (low, high).
 REAL_RANGES: dict[str, tuple[float, float]] = {
@@ -64,13 +65,14 @@ def grasp_seed(seed: int, name: str, index: int) -> int:
 
 
 def simulate_grasp(*, name: str, index: int, seed: int, sensor: str,
-                   contact: bool = True) -> Grasp:
-    """One handover (random angle +-40 deg, random pose), settle, then optionally descend
-    onto the table as the placing skill does and record the mean change."""
+                   contact: bool = True, physics: str = DEFAULT_PHYSICS) -> Grasp:
+    """One handover (random angle +-40 deg, random pose) in a world with the physics
+    settings ``physics``, settle, then optionally descend onto the table as the placing skill
+    does and record the mean change."""
     grasp = grasp_seed(seed, name, index)
     rng = np.random.default_rng(grasp)
     for _ in range(10):
-        world = SimWorld(seed=grasp)
+        world = SimWorld(seed=grasp, config=WorldConfig(physics=physics))
         try:
             pose = int(rng.integers(len(world.poses)))
             spec = HandoverSpec(object=name, in_hand_deg=float(rng.uniform(-40, 40)),
@@ -175,8 +177,9 @@ def statistics(grasps: list[Grasp]) -> dict[str, float]:
 
 
 def calibrate(*, sensor: str, grasps_per_object: int, seed: int = 0,
-              contact: bool = True) -> dict[str, float]:
-    grasps = [simulate_grasp(name=name, index=index, seed=seed, sensor=sensor, contact=contact)
+              contact: bool = True, physics: str = DEFAULT_PHYSICS) -> dict[str, float]:
+    grasps = [simulate_grasp(name=name, index=index, seed=seed, sensor=sensor, contact=contact,
+                             physics=physics)
               for name in TRAINING_OBJECTS for index in range(grasps_per_object)]
     return statistics(grasps)
 
@@ -186,9 +189,11 @@ def within(stats: dict[str, float]) -> dict[str, bool]:
             for key, value in stats.items() if key in REAL_RANGES}
 
 
-def render(stats: dict[str, float], *, sensor: str, grasps_per_object: int) -> str:
+def render(stats: dict[str, float], *, sensor: str, grasps_per_object: int,
+           physics: str = DEFAULT_PHYSICS) -> str:
     ok = within(stats)
-    lines = [f"sensor profile: {sensor}, {grasps_per_object} grasps per training object",
+    lines = [f"sensor profile: {sensor}, physics: {physics}, {grasps_per_object} grasps per "
+             "training object",
              f"{'statistic':<22} {'simulated':>10}  {'real range':>14}  in?  real (plots)"]
     for key, (low, high) in REAL_RANGES.items():
         if key not in stats:
@@ -206,6 +211,9 @@ def add_subcommand(sub: argparse._SubParsersAction) -> None:
                                               "real Myrmex's (docs/SENSOR_MODEL.md)")
     parser.add_argument("--sensor", default="realistic",
                         help=f"sensor profile: {', '.join(PROFILES)}")
+    parser.add_argument("--physics", default=DEFAULT_PHYSICS,
+                        help=f"physics settings: {', '.join(PHYSICS)} (default "
+                             f"{DEFAULT_PHYSICS}; docs/SIMULATION.md)")
     parser.add_argument("--grasps", type=int, default=20, help="grasps per training object")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-contact", action="store_true",
@@ -218,10 +226,15 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         print(f"placing-bt calibrate: unknown sensor profile '{args.sensor}'; allowed: "
               f"{', '.join(PROFILES)}", file=sys.stderr)
         return 2
+    if physics_problem(args.physics) is not None:
+        print(f"placing-bt calibrate: --physics: {physics_problem(args.physics)}",
+              file=sys.stderr)
+        return 2
     if args.grasps < 1:
         print("placing-bt calibrate: --grasps must be >= 1", file=sys.stderr)
         return 2
     stats = calibrate(sensor=args.sensor, grasps_per_object=args.grasps, seed=args.seed,
-                      contact=not args.no_contact)
-    print(render(stats, sensor=args.sensor, grasps_per_object=args.grasps))
+                      contact=not args.no_contact, physics=args.physics)
+    print(render(stats, sensor=args.sensor, grasps_per_object=args.grasps,
+                 physics=args.physics))
     return 0 if all(within(stats).values()) else 1

@@ -142,12 +142,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
         print(f"placing-bt bench: --seconds must be > 0 and --pairs >= 1, got {args.seconds} "
               f"and {args.pairs}", file=sys.stderr)
         return 2
-    if args.baseline_physics and args.what not in ("world", "episode"):
-        print(f"placing-bt bench: --baseline-physics is for world and episode, not {args.what}",
+    if args.compare_physics and args.what not in ("world", "episode"):
+        print(f"placing-bt bench: --compare-physics is for world and episode, not {args.what}",
               file=sys.stderr)
         return 2
     return bench.main(args.what, seconds=args.seconds, pairs=args.pairs,
-                      against=args.against, baseline_physics=args.baseline_physics)
+                      against=args.against, compare_physics=args.compare_physics)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -188,9 +188,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="episode: plain/recorded episode pairs (best of them counts)")
     bench.add_argument("--against", metavar="REV",
                        help="trees: also time the tree loader of this git revision")
-    bench.add_argument("--baseline-physics", action="store_true",
-                       help="world, episode: against the previous physics settings "
-                            "(BASELINE_PHYSICS), alternately in one run; --pairs repeats")
+    bench.add_argument("--compare-physics", action="store_true",
+                       help="world, episode: the fast physics settings against the reference "
+                            "(default) ones, alternately in one run; --pairs repeats")
     bench.set_defaults(func=cmd_bench)
     # Feature commands register themselves here, one line each: module.add_subcommand(sub)
     inject.add_subcommand(sub)

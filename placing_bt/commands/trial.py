@@ -158,8 +158,9 @@ def _finish(spec: TrialSpec, result: RunResult, *, loaded: LoadedTree | None,
     from placing_bt.recording import Recorder
 
     with interrupts.deferred():  # the files are written whatever arrives now
-        if connection is not None:  # the backend's sensor profile, if it names one
+        if connection is not None:  # the backend's sensor profile and physics, if it names them
             result.sensor = getattr(connection.scene, "sensor", None)
+            result.physics = getattr(connection.scene, "physics", None)
         if spec.record:
             result.recording = str(spec.record)
             if recorder is None:
