@@ -133,28 +133,28 @@ def test_bench_world_prints_its_ratios(capsys: pytest.CaptureFixture[str]) -> No
     assert float(re.search(rf"placing-like motion RTF:\s+{NUMBER}", out).group(1)) > 0
 
 
-def test_bench_world_against_the_baseline_physics_prints_three_ratios(
+def test_bench_world_compare_physics_prints_three_ratios(
         capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "world", "--baseline-physics", "--seconds", "0.2", "--pairs", "1"]) == 0
+    assert main(["bench", "world", "--compare-physics", "--seconds", "0.2", "--pairs", "1"]) == 0
     out = capsys.readouterr().out
     for label in ("physics only", "with pads at 100 Hz", "placing-like motion"):
-        found = re.search(rf"{label}:\s+{NUMBER} \(baseline physics\s+{NUMBER}\) = {NUMBER} x"
+        found = re.search(rf"{label}:\s+{NUMBER} \(reference physics\s+{NUMBER}\) = {NUMBER} x"
                           rf"  \(by CPU time {NUMBER} x\)", out)
         assert found, out
-        new, old, ratio = (float(found.group(index)) for index in (1, 2, 3))
-        assert new > 0 and old > 0
+        fast, reference, ratio = (float(found.group(index)) for index in (1, 2, 3))
+        assert fast > 0 and reference > 0
         assert ratio > 0
 
 
-def test_bench_episode_against_the_baseline_physics_places_with_both(
+def test_bench_episode_compare_physics_places_with_both(
         capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "episode", "--baseline-physics", "--pairs", "1"]) == 0
+    assert main(["bench", "episode", "--compare-physics", "--pairs", "1"]) == 0
     out = capsys.readouterr().out
-    for key in ("new", "baseline"):
+    for key in ("fast", "reference"):
         assert re.search(rf"episode, {key} physics:\s+SUCCESS, {NUMBER} s simulated in {NUMBER} s "
-                         rf"wall: real-time factor {NUMBER}", out), out
-    ratio = re.search(rf"episode real-time factor: {NUMBER} x the baseline physics \(by CPU time "
-                      rf"{NUMBER} x; best of 1 alternating pairs\)", out)
+                         rf"wall: real-time factor {NUMBER} \(physics {key}\)", out), out
+    ratio = re.search(rf"episode real-time factor: {NUMBER} x the reference physics \(by CPU "
+                      rf"time {NUMBER} x; best of 1 alternating pairs\)", out)
     assert ratio and float(ratio.group(1)) > 0 and float(ratio.group(2)) > 0
 
 
@@ -183,7 +183,7 @@ def test_bench_refuses_bad_options(args: list[str], capsys: pytest.CaptureFixtur
     assert "--seconds must be > 0 and --pairs >= 1" in capsys.readouterr().err
 
 
-def test_bench_refuses_the_baseline_physics_where_nothing_is_simulated(
+def test_bench_refuses_to_compare_physics_where_nothing_is_simulated(
         capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "trees", "--baseline-physics"]) == 2
-    assert "--baseline-physics is for world and episode, not trees" in capsys.readouterr().err
+    assert main(["bench", "trees", "--compare-physics"]) == 2
+    assert "--compare-physics is for world and episode, not trees" in capsys.readouterr().err
