@@ -9,7 +9,9 @@ R_world_gripper and the label R_gripper_placing (mocap). ``--sensor`` picks the 
 profile (default ``realistic``); its handover offsets are centred on the profile's range, and
 its tilts and pad misalignments are drawn per sample as in a trial. ``--size-scale``,
 ``--mass-scale``, ``--friction-scale`` and ``--com-shift`` vary the training objects per sample
-(domain randomisation: shapes and dynamics beyond the two catalogued objects).
+(domain randomisation: shapes and dynamics beyond the two catalogued objects). ``--physics``
+picks the physics settings (default ``reference``; the meta names ``fast`` when chosen, and a
+dataset without a ``physics`` key is reference).
 
 Every sample gets a fresh world and its own seed derived from (seed, index), so the dataset
 is the same for a seed whatever the number of ``--workers`` or the executor (``--executor
@@ -47,9 +49,16 @@ from placing_bt.executors import (
 )
 from placing_bt.ports import Range
 from sim_world.objects import ObjectSpec
+from sim_world.physics_settings import DEFAULT_PHYSICS, PHYSICS, physics_problem
 from sim_world.sensor_profiles import DEFAULT_PROFILE, PROFILES, sensor_profile
 from sim_world.tiago import FINGER_TRAVEL
-from sim_world.world import HandoverError, HandoverSpec, SimWorld, load_placing_poses
+from sim_world.world import (
+    HandoverError,
+    HandoverSpec,
+    SimWorld,
+    WorldConfig,
+    load_placing_poses,
+)
 
 ARRAYS = ("tactile", "raw", "wrench", "R_world_gripper", "R_gripper_placing")
 
@@ -64,6 +73,7 @@ class CollectionPlan:
     posture_noise: float = 0.05  # rad, uniform perturbation of each arm joint
     settle: float = 0.3  # s after the handover
     sensor: str = DEFAULT_PROFILE  # sensor-and-grasp profile
+    physics: str = DEFAULT_PHYSICS  # physics settings (sim_world/physics_settings.py)
     size_scale: float = 1.0  # >= 1: each dimension times a log-uniform factor in [1/s, s]
     mass_scale: float = 1.0  # >= 1: the mass times a log-uniform factor in [1/s, s]
     friction_scale: float = 1.0  # >= 1: the friction times a log-uniform factor in [1/s, s]
@@ -134,7 +144,7 @@ def collect_sample(plan: CollectionPlan, index: int, name: str) -> dict[str, np.
     for _ in range(20):
         pose = int(rng.integers(len(poses)))
         angle = float(rng.uniform(-plan.angle_range, plan.angle_range))
-        world = SimWorld(seed=seed)
+        world = SimWorld(seed=seed, config=WorldConfig(physics=plan.physics))
         try:
             shape = varied_size(world.catalogue.get_object(name), plan.size_scale, rng)
             shape = varied_dynamics(shape, plan, rng)
@@ -332,6 +342,9 @@ def add_subcommand(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--sensor", default=DEFAULT_PROFILE,
                         help=f"sensor-and-grasp profile: {', '.join(PROFILES)} "
                              f"(default {DEFAULT_PROFILE})")
+    parser.add_argument("--physics", default=DEFAULT_PHYSICS,
+                        help=f"physics settings: {', '.join(PHYSICS)} (default "
+                             f"{DEFAULT_PHYSICS}; docs/SIMULATION.md)")
     parser.add_argument("--workers", type=inputs.ranged(int, WORKERS_RANGE), default=None,
                         help="parallel workers (default: 1 with the pool; all cores with a "
                              "local Ray; every CPU of the cluster with --address)")
@@ -364,6 +377,8 @@ def _check_args(args: argparse.Namespace, objects: Sequence[str]) -> None:
     if args.sensor not in PROFILES:
         raise ValueError(f"unknown sensor profile '{args.sensor}'; allowed: "
                          f"{', '.join(PROFILES)}")
+    if physics_problem(args.physics) is not None:
+        raise ValueError(f"--physics: {physics_problem(args.physics)}")
     if args.samples_per_object < 1:
         raise ValueError("--samples-per-object must be >= 1")
     if args.shard_size is not None and args.shard_size < 1:
@@ -399,12 +414,15 @@ def _cmd_collect(args: argparse.Namespace) -> int:
                           seed=args.seed, angle_range=args.angle_range,
                           offset_range=args.offset_range, sensor=args.sensor,
                           size_scale=args.size_scale, mass_scale=args.mass_scale,
-                          friction_scale=args.friction_scale, com_shift=args.com_shift)
+                          friction_scale=args.friction_scale, com_shift=args.com_shift,
+                          physics=args.physics)
     meta = {"seed": args.seed, "created_by": "placing-bt collect (placing_bt.commands.collect) v1",
             "angle_range_deg": plan.angle_range, "offset_range_m": plan.offset_range,
             "posture_noise_rad": plan.posture_noise, "settle_s": plan.settle,
             "sensor": plan.sensor, "size_scale": plan.size_scale,
-            **_dynamics_meta(plan)}
+            **_dynamics_meta(plan),
+            # Recorded only when not the default: a dataset without it is reference physics.
+            **({"physics": plan.physics} if plan.physics != DEFAULT_PHYSICS else {})}
     tally = CollectTally()
     options = {"workers": args.workers, "progress": not args.quiet,
                "executor": args.executor, "address": args.address, "tally": tally}

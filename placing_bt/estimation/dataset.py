@@ -319,7 +319,8 @@ _PER_PART_KEYS = {"format", "version", "count", "objects", "seed", "created_by",
 # Settings whose absence has a meaning (data from before they existed), so that parts that
 # disagree on them are recorded as "mixed: ..." instead of silently dropping the key.
 _SETTING_DEFAULTS: dict[str, Any] = {"sensor": "ideal", "size_scale": 1.0, "mass_scale": 1.0,
-                                     "friction_scale": 1.0, "com_shift_m": 0.0}
+                                     "friction_scale": 1.0, "com_shift_m": 0.0,
+                                     "physics": "reference"}
 
 
 def _shared_settings(datasets: Sequence[Dataset]) -> dict[str, Any]:

@@ -13,9 +13,12 @@ tensor on the training cylinder and cuboid; Table 2: the two tactile PlaceNets a
 line fitters on the seven household objects.
 
 Every trial is ``run_trial`` on ``trees/place_object.xml`` with port overrides (object,
-method, arm_pose, in_hand_deg, seed, sensor), i.e. exactly what ``placing-bt run`` does; every
-result (the CSV's ``sensor`` column, campaign.json, summary.json, the tables) names the
-simulated sensor-and-grasp profile (``--sensor``, default realistic). Its seed comes
+method, arm_pose, in_hand_deg, seed, sensor, physics), i.e. exactly what ``placing-bt run``
+does; every result (the CSV's ``sensor`` column, campaign.json, summary.json, the tables) names
+the simulated sensor-and-grasp profile (``--sensor``, default realistic); campaign.json,
+summary.json and the tables name the physics settings (``--physics``, default reference; the
+CSV has no physics column, so a results.csv reads the same whatever its physics, and a
+campaign.json without one was run on reference). Its seed comes
 from a SHA-256 of (campaign seed, object, method, pose, angle, repeat), so a campaign is the
 same whatever the number of workers or the order the trials finish in.
 

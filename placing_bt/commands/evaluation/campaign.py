@@ -102,7 +102,7 @@ def _run_locked(config: CampaignConfig, *, out: Path, workers: int | None, limit
     csv_path = out / "results.csv"
     manifest_path = out / "campaign.json"
     manifest = check_manifest(manifest_path, seed=config.seed, weights=weights,
-                              sensor=config.sensor)
+                              sensor=config.sensor, physics=config.physics)
     rows = order_rows(read_rows(csv_path), plan)
     write_rows(csv_path, rows)  # canonical, and any torn last line gone before appending
     write_text_atomically(manifest_path, json.dumps(manifest, indent=2) + "\n")

@@ -28,6 +28,7 @@ from placing_bt.executors import (
     check_executor_options,
 )
 from placing_bt.ports import Range
+from sim_world.physics_settings import DEFAULT_PHYSICS
 
 
 def _split(values: Sequence[str] | None) -> tuple[str, ...] | None:
@@ -63,6 +64,9 @@ def add_subcommand(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=inputs.seed, default=0, help="campaign seed (default 0)")
     parser.add_argument("--sensor", default=DEFAULT_SENSOR, metavar="PROFILE",
                         help="simulated sensor-and-grasp profile: realistic (default) or ideal")
+    parser.add_argument("--physics", default=DEFAULT_PHYSICS, metavar="SETTINGS",
+                        help="simulated physics settings: reference (default; every published "
+                             "table) or fast (opt-in; docs/SIMULATION.md)")
     parser.add_argument("--max-trials", type=inputs.ranged(int, Range(0, 10**6)), default=None,
                         metavar="N",
                         help="run at most N new trials now; the same command resumes")
@@ -81,7 +85,7 @@ def config_from_args(args: argparse.Namespace) -> CampaignConfig:
     return CampaignConfig(tables=tables, objects=_split(args.objects),
                           methods=_split(args.methods), arm_poses=args.arm_poses,
                           in_hand_deg=angles, trials_per_cell=args.trials_per_cell,
-                          seed=args.seed, sensor=args.sensor)
+                          seed=args.seed, sensor=args.sensor, physics=args.physics)
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:

@@ -76,7 +76,7 @@ def run_one(key: TrialKey) -> Row | None:
 
     ports = {"object": key.object, "method": key.method, "arm_pose": str(key.arm_pose),
              "in_hand_deg": format_deg(key.in_hand_deg), "seed": str(key.seed),
-             "sensor": key.sensor}
+             "sensor": key.sensor, "physics": key.physics}
     started = time.perf_counter()
     result = run_trial(TrialSpec(tree=TREE, ports=ports, seed=key.seed)).result
     wall = time.perf_counter() - started  # tree load + world build + run

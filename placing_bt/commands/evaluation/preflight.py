@@ -42,11 +42,14 @@ def preflight(config: CampaignConfig, cells: Sequence[Cell]) -> dict[str, dict[s
         raise CampaignError(f"--in-hand-angles: repeated angle in {list(config.in_hand_deg)}")
     if config.trials_per_cell < 1:
         raise CampaignError("--trials-per-cell must be >= 1")
+    from sim_world.physics_settings import physics_problem
     from sim_world.sensor_profiles import PROFILES
 
     if config.sensor not in PROFILES:
         raise CampaignError(f"--sensor {config.sensor}: unknown sensor profile; allowed: "
                             f"{', '.join(PROFILES)}")
+    if physics_problem(config.physics) is not None:
+        raise CampaignError(f"--physics {config.physics}: {physics_problem(config.physics)}")
     return _check_weights(sorted({c.method for c in cells if c.method.startswith("placenet-")}),
                           sensor=config.sensor)
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from placing_bt.estimation import DEFAULT_SENSOR
+from sim_world.physics_settings import DEFAULT_PHYSICS
 
 REPO = Path(__file__).resolve().parents[3]
 TREE = REPO / "trees" / "place_object.xml"
@@ -61,6 +62,7 @@ class CampaignConfig:
     trials_per_cell: int = 1
     seed: int = 0
     sensor: str = DEFAULT_SENSOR  # the simulated sensor-and-grasp profile
+    physics: str = DEFAULT_PHYSICS  # the simulated physics settings (sim_world/physics_settings)
 
 
 @dataclass(frozen=True)
@@ -83,6 +85,7 @@ class TrialKey:
     repeat: int
     seed: int
     sensor: str = DEFAULT_SENSOR
+    physics: str = DEFAULT_PHYSICS
 
     @property
     def row_key(self) -> RowKey:
@@ -137,7 +140,8 @@ def plan_trials(config: CampaignConfig, cells: Sequence[Cell]) -> list[TrialKey]
                      repeat=repeat,
                      seed=trial_seed(campaign_seed=config.seed, object=cell.object,
                                      method=cell.method, arm_pose=pose, in_hand_deg=deg,
-                                     repeat=repeat), sensor=config.sensor)
+                                     repeat=repeat), sensor=config.sensor,
+                     physics=config.physics)
             for cell in cells
             for pose in range(config.arm_poses)
             for deg in config.in_hand_deg

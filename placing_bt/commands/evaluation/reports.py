@@ -28,6 +28,8 @@ def write_reports(*, out: Path, config: CampaignConfig, cells: Sequence[Cell],
         text += "\n" + render_comparison_table(int(number), table)
         text += (f"\nSimulated sensor-and-grasp profile: `{config.sensor}` "
                  "(docs/SENSOR_MODEL.md).\n")
+        text += (f"Simulated physics: `{config.physics}` (docs/SIMULATION.md, \"Physics "
+                 "settings and their speed\").\n")
         (out / f"table{number}.md").write_text(text)
     summary = {
         "protocol": {**asdict(config), "tree": str(TREE.relative_to(REPO)),

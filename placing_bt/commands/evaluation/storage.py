@@ -18,6 +18,7 @@ from placing_bt.commands.evaluation.protocol import (
     TrialKey,
 )
 from placing_bt.estimation import DEFAULT_SENSOR
+from sim_world.physics_settings import DEFAULT_PHYSICS
 
 COLUMNS: tuple[str, ...] = ("object", "method", "arm_pose", "in_hand_deg", "repeat", "seed",
                             "success", "angular_error_rad", "failure_reason", "sim_time_s",
@@ -88,13 +89,20 @@ def order_rows(rows: Iterable[Row], plan: Sequence[TrialKey]) -> list[Row]:
 
 # --------------------------------------------------------------------------- the manifest
 def check_manifest(path: Path, *, seed: int, weights: Mapping[str, Mapping[str, str]],
-                   sensor: str = DEFAULT_SENSOR) -> dict[str, Any]:
-    """What the rows in DIR were produced with must match what this run would use."""
+                   sensor: str = DEFAULT_SENSOR,
+                   physics: str = DEFAULT_PHYSICS) -> dict[str, Any]:
+    """What the rows in DIR were produced with must match what this run would use (a
+    campaign.json without ``physics`` was run on the reference physics)."""
     trees = {str(p.relative_to(REPO)): _sha256(p) for p in TREE_FILES}
-    manifest = {"seed": seed, "sensor": sensor, "trees": trees, "weights": dict(weights)}
+    manifest = {"seed": seed, "sensor": sensor, "physics": physics, "trees": trees,
+                "weights": dict(weights)}
     if not path.exists():
         return manifest
     old = json.loads(path.read_text())
+    if old.get("physics", DEFAULT_PHYSICS) != physics:
+        raise CampaignError(f"{path.parent} holds a campaign on physics "
+                            f"{old.get('physics', DEFAULT_PHYSICS)!r}, not {physics!r}: use a "
+                            "new --out")
     if old.get("sensor", DEFAULT_SENSOR) != sensor:
         raise CampaignError(f"{path.parent} holds a campaign on sensor profile "
                             f"{old.get('sensor')!r}, not {sensor!r}: use a new --out")
