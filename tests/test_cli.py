@@ -76,3 +76,32 @@ def test_nodes_groot_writes_the_subtree_models_of_given_trees(tmp_path: Path) ->
     assert '<SubTree ID="Place">' in text and 'type="std::string"' in text
     assert main(["nodes", "--groot", str(out), str(tmp_path / "missing.xml")]) == 2
 
+
+
+def test_the_fast_physics_places_and_the_run_json_names_it(tmp_path: Path) -> None:
+    code, result = run(tmp_path, str(TREES / "place_cylinder.xml"), "--set", "in_hand_deg=30",
+                       "--set", "physics=fast")
+    assert code == 0, result
+    assert result["physics"] == "fast" and result["sensor"] == "realistic"
+
+
+@pytest.mark.parametrize("chosen", [[], ["--set", "physics=reference"]])
+def test_the_run_json_names_the_default_physics(tmp_path: Path, chosen: list[str]) -> None:
+    # Past the handover (about 0.75 s), where the physics is chosen; the run ends unfinished.
+    _, result = run(tmp_path, str(TREES / "place_cylinder.xml"), "--max-sim-time", "1",
+                    *chosen)
+    assert result["physics"] == "reference"
+
+
+def test_unknown_physics_exits_2_naming_the_allowed_ones(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, result = run(tmp_path, str(TREES / "place_object.xml"), "--set", "physics=bogus")
+    assert code == 2 and result is None
+    assert "'bogus' is not one of reference, fast" in capsys.readouterr().err
+    for command in (["collect", "--physics", "bogus", "--out", str(tmp_path / "data")],
+                    ["evaluate", "--physics", "bogus", "--methods", "pca",
+                     "--out", str(tmp_path / "campaign")],
+                    ["calibrate", "--physics", "bogus"]):
+        assert main(command) == 2, command
+        assert "unknown physics 'bogus'; allowed: reference, fast" in capsys.readouterr().err
+    assert not (tmp_path / "data").exists() and not (tmp_path / "campaign").exists()

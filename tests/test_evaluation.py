@@ -256,3 +256,36 @@ def test_wilson_interval_matches_known_values(successes: int, n: int, lower: flo
 def test_wilson_interval_edges() -> None:
     assert wilson_interval(0, 0) == (0.0, 1.0)
     assert wilson_interval(0, 20)[0] == 0.0 and wilson_interval(20, 20)[1] == 1.0
+
+
+# --------------------------------------------------------------------------- physics settings
+def test_a_campaign_folder_keeps_its_physics(tmp_path: Path) -> None:
+    from placing_bt.commands.evaluation.storage import check_manifest
+
+    config = CampaignConfig(tables=(1,), objects=("cuboid",), methods=("pca",), arm_poses=1,
+                            physics="fast")
+    assert {key.physics for key in plan_trials(config, plan_cells(config))} == {"fast"}
+    assert CampaignConfig().physics == "reference"
+    path = tmp_path / "campaign.json"
+    path.write_text(json.dumps(check_manifest(path, seed=0, weights={}, physics="fast")))
+    with pytest.raises(CampaignError, match="physics 'fast', not 'reference'"):
+        check_manifest(path, seed=0, weights={})
+    # A campaign.json from before the physics was named was run on the reference physics.
+    old = check_manifest(path, seed=0, weights={}, physics="fast")
+    old.pop("physics")
+    path.write_text(json.dumps(old))
+    assert check_manifest(path, seed=0, weights={})["physics"] == "reference"
+    with pytest.raises(CampaignError, match="physics 'reference', not 'fast'"):
+        check_manifest(path, seed=0, weights={}, physics="fast")
+
+
+def test_a_fast_physics_campaign_names_it_in_its_reports(tmp_path: Path) -> None:
+    assert main(["evaluate", "--objects", "cylinder", "--methods", "oracle", "--arm-poses", "1",
+                 "--in-hand-angles", "15", "--workers", "1", "--quiet", "--physics", "fast",
+                 "--out", str(tmp_path)]) == 0
+    assert json.loads((tmp_path / "campaign.json").read_text())["physics"] == "fast"
+    assert json.loads((tmp_path / "summary.json").read_text())["protocol"]["physics"] == "fast"
+    assert "Simulated physics: `fast`" in (tmp_path / "table1.md").read_text()
+    rows = read_rows(tmp_path / "results.csv")
+    assert len(rows) == 1 and rows[0]["success"] == "True"
+    assert tuple(rows[0]) == COLUMNS  # no physics column: results.csv reads as before
