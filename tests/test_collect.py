@@ -152,3 +152,17 @@ def test_dynamics_options_out_of_range_are_refused(tmp_path: Path, capsys, optio
     assert f"{option}: {value} is outside the allowed range {allowed}" in \
         capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_collect_on_the_fast_physics_names_it_and_differs(tmp_path: Path) -> None:
+    """The default collects on the reference physics without naming it (as before); --physics
+    fast names it in the meta, and the same seed gives other pad images."""
+    data = {}
+    for physics in ("reference", "fast"):
+        chosen = ["--physics", physics] if physics == "fast" else []
+        assert main(["collect", "--objects", "cylinder", "--samples-per-object", "1",
+                     "--seed", "4", "--quiet", *chosen, "--out", str(tmp_path / physics)]) == 0
+        data[physics] = read_dataset(tmp_path / physics)
+    assert "physics" not in data["reference"].meta
+    assert data["fast"].meta["physics"] == "fast"
+    assert not np.array_equal(data["reference"]["tactile"], data["fast"]["tactile"])

@@ -222,6 +222,17 @@ def test_a_merge_of_catalogued_and_size_varied_parts_says_mixed(tmp_path: Path) 
     assert "size_scale" not in merge_datasets([old, plain]).meta  # both as catalogued
 
 
+def test_a_merge_of_reference_and_fast_physics_parts_says_mixed(tmp_path: Path) -> None:
+    """A dataset without a physics entry was collected on the reference physics."""
+    write_dataset(tmp_path / "old", make_samples(2, seed=1), {"created_by": "x", "seed": 1})
+    write_dataset(tmp_path / "fast", make_samples(2, seed=2),
+                  {"created_by": "x", "seed": 2, "physics": "fast"})
+    old, fast = read_dataset(tmp_path / "old"), read_dataset(tmp_path / "fast")
+    assert merge_datasets([old, fast]).meta["physics"] == "mixed: fast, reference"
+    assert merge_datasets([fast, fast]).meta["physics"] == "fast"
+    assert "physics" not in merge_datasets([old, old]).meta
+
+
 def test_a_merge_of_parts_with_and_without_mass_variation_says_mixed(tmp_path: Path) -> None:
     write_dataset(tmp_path / "old", make_samples(2, seed=1), {"created_by": "x", "seed": 1})
     write_dataset(tmp_path / "heavy", make_samples(2, seed=2),
