@@ -46,6 +46,7 @@ class RunResult:
     recording: str | None = None
     recording_error: str | None = None  # why --record's file could not be written (None: it was)
     sensor: str | None = None  # the simulated sensor-and-grasp profile (None: not simulated)
+    physics: str | None = None  # the simulated physics settings (None: not simulated)
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=2, default=_jsonable)

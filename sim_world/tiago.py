@@ -18,6 +18,7 @@ from importlib import metadata
 from pathlib import Path
 
 from placing_bt.output_files import cached_file
+from sim_world.urdf_merge import physics_model
 
 FINGER_TRAVEL = 0.045  # m per finger
 PAD_SIZE = (0.095, 0.006, 0.095)  # foam: along approach, thickness, across
@@ -28,6 +29,14 @@ BACKING_THICKNESS = 0.006
 # Links whose collision shapes can matter for placing; the rest of TIAGo never reaches the
 # table and colliding them would only cost time.
 COLLIDING_LINKS = ("arm_4_link", "arm_5_link", "arm_6_link", "arm_7_link")
+
+# The physics model (``physics=True``): only these joints move (the wheels and the head are
+# held still), and only these fixed links stay links (their contacts and poses are read); the
+# other fixed links are merged into their parents (sim_world/urdf_merge.py).
+MOVING_JOINTS = ("torso_lift_joint", *(f"arm_{i}_joint" for i in range(1, 8)),
+                 "gripper_left_finger_joint", "gripper_right_finger_joint")
+KEPT_FIXED_LINKS = ("gripper_link", "gripper_grasping_frame", "gripper_left_pad_link",
+                    "gripper_right_pad_link")
 
 
 @dataclass(frozen=True)
@@ -50,14 +59,20 @@ def source_urdf() -> Path:
     return example_robot_data_share() / "robots/tiago_description/robots/tiago_no_hand.urdf"
 
 
-def robot_urdf() -> Path:
-    """The TIAGo + Myrmex gripper URDF, in the per-user cache (``placing_bt.output_files``).
+def robot_urdf(*, physics: bool = False, visuals: bool = True) -> Path:
+    """The TIAGo + Myrmex gripper URDF, in the per-user cache (``placing_bt.output_files``);
+    ``physics``: the model Bullet simulates (``MOVING_JOINTS`` move, fixed links merged but
+    ``KEPT_FIXED_LINKS``), with its visual shapes only if ``visuals`` (a GUI draws them).
 
     The file is used only if its bytes are exactly the ones built now (a stale or tampered file
     would give other physics); otherwise it is rewritten atomically, never through a symlink,
     so parallel workers may race here.
     """
-    data = build_urdf_text().encode("utf-8")
+    text = build_urdf_text()
+    if physics:
+        text = physics_model(text, movable=MOVING_JOINTS, keep=KEPT_FIXED_LINKS,
+                             visuals=visuals)
+    data = text.encode("utf-8")
     digest = hashlib.sha256(data).hexdigest()[:16]
     return cached_file(f"tiago_myrmex_{digest}.urdf", data)
 

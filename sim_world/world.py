@@ -35,6 +35,12 @@ from sim_world.handover import (  # noqa: F401 - HandoverSpec/HandoverError/MAX_
 from sim_world.myrmex import MyrmexConfig, MyrmexPads, PadState
 from sim_world.objects import Catalogue, ObjectSpec, load_catalogue
 from sim_world.physics_client import PhysicsClient
+from sim_world.physics_settings import (
+    DEFAULT_PHYSICS,
+    PhysicsSettings,
+    UnknownPhysics,
+    physics_settings,
+)
 from sim_world.sensor_profiles import (
     DEFAULT_PROFILE,
     UnknownProfile,
@@ -71,7 +77,9 @@ class TableConfig:
 class WorldConfig:
     dt: float = 1.0 / 200.0
     sample_period: float = 0.01  # pads and F/T at 100 Hz
-    solver_iterations: int = 100
+    # Named physics settings (sim_world/physics_settings.py): the body Bullet simulates and
+    # its solver; "reference" is what every published table used.
+    physics: str = DEFAULT_PHYSICS
     grip_force: float = 20.0  # N per finger
     table: TableConfig = field(default_factory=TableConfig)
     sensor: str = DEFAULT_PROFILE  # sensor-and-grasp profile (sim_world/sensor_profiles.py)
@@ -117,6 +125,7 @@ class SimWorld:
         self.seed = seed
         self._rng = np.random.default_rng(seed)
         mode = pybullet.GUI if gui else pybullet.DIRECT
+        self._gui = gui
         self.bullet = PhysicsClient(connection_mode=mode)
         self._urdf = tiago.robot_urdf()
         self.poses = load_placing_poses()
@@ -126,6 +135,7 @@ class SimWorld:
         self._handover: _HandoverProcess | None = None
         self.release_height: float | None = None  # m above the table when commanded open
         self.release_time: float | None = None
+        self.physics_settings: PhysicsSettings = physics_settings(self.config.physics)
         self._build()
         self.profile = sensor_profile(self.config.sensor)
         self.pads = MyrmexPads(pad_thickness=tiago.PAD_SIZE[1], config=self._pad_config(),
@@ -161,15 +171,43 @@ class SimWorld:
             self.pads = MyrmexPads(pad_thickness=tiago.PAD_SIZE[1],
                                    config=self._pad_config(), seed=self.seed)
 
+    # ------------------------------------------------------------------ physics settings
+    @property
+    def physics(self) -> str:
+        """The name of the physics settings in use (sim_world/physics_settings.py)."""
+        return self.physics_settings.name
+
+    def use_physics(self, name: str) -> None:
+        """Switch the physics settings: the world is rebuilt (robot, table) with them, so
+        only before anything is left on the table (HandoverError otherwise)."""
+        try:
+            settings = physics_settings(name)
+        except UnknownPhysics as error:
+            raise HandoverError(str(error)) from None
+        if settings is self.physics_settings:
+            return
+        if self.kept_objects:
+            raise HandoverError(f"physics '{name}' asked for with objects on the table "
+                                f"(physics '{self.physics}'): the physics is chosen before "
+                                "the first object is left on the table")
+        self.remove_object()
+        self.physics_settings = settings
+        self._build()
+
     # ------------------------------------------------------------------ construction
     def _build(self) -> None:
         b = self.bullet
         b.resetSimulation()
         b.setGravity(0, 0, -9.81)
+        settings = self.physics_settings
         b.setPhysicsEngineParameter(fixedTimeStep=self.config.dt,
-                                    numSolverIterations=self.config.solver_iterations,
+                                    numSolverIterations=settings.solver_iterations,
+                                    solverResidualThreshold=settings.solver_residual_threshold,
+                                    enableConeFriction=int(settings.cone_friction),
                                     deterministicOverlappingPairs=1)
-        self.robot_id = b.loadURDF(str(self._urdf), useFixedBase=True,
+        model = (tiago.robot_urdf(physics=True, visuals=self._gui) if settings.merged_model
+                 else self._urdf)
+        self.robot_id = b.loadURDF(str(model), useFixedBase=True,
                                    flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
         self._joint = {}
         self._link = {}
@@ -518,6 +556,8 @@ class SimWorld:
         _, q = self.pose_configuration(spec.arm_pose)
         if spec.sensor is not None:
             self.use_sensor(spec.sensor)
+        if spec.physics is not None:
+            self.use_physics(spec.physics)
         self.handover_spec = spec
         self.release_height = None  # m above the table when first commanded open
         self.release_time = None

@@ -133,6 +133,31 @@ def test_bench_world_prints_its_ratios(capsys: pytest.CaptureFixture[str]) -> No
     assert float(re.search(rf"placing-like motion RTF:\s+{NUMBER}", out).group(1)) > 0
 
 
+def test_bench_world_compare_physics_prints_three_ratios(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "world", "--compare-physics", "--seconds", "0.2", "--pairs", "1"]) == 0
+    out = capsys.readouterr().out
+    for label in ("physics only", "with pads at 100 Hz", "placing-like motion"):
+        found = re.search(rf"{label}:\s+{NUMBER} \(reference physics\s+{NUMBER}\) = {NUMBER} x"
+                          rf"  \(by CPU time {NUMBER} x\)", out)
+        assert found, out
+        fast, reference, ratio = (float(found.group(index)) for index in (1, 2, 3))
+        assert fast > 0 and reference > 0
+        assert ratio > 0
+
+
+def test_bench_episode_compare_physics_places_with_both(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "episode", "--compare-physics", "--pairs", "1"]) == 0
+    out = capsys.readouterr().out
+    for key in ("fast", "reference"):
+        assert re.search(rf"episode, {key} physics:\s+SUCCESS, {NUMBER} s simulated in {NUMBER} s "
+                         rf"wall: real-time factor {NUMBER} \(physics {key}\)", out), out
+    ratio = re.search(rf"episode real-time factor: {NUMBER} x the reference physics \(by CPU "
+                      rf"time {NUMBER} x; best of 1 alternating pairs\)", out)
+    assert ratio and float(ratio.group(1)) > 0 and float(ratio.group(2)) > 0
+
+
 def test_bench_episode_prints_the_readmes_figures(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "episode", "--pairs", "1"]) == 0
     out = capsys.readouterr().out
@@ -165,3 +190,9 @@ def test_bench_refuses_bad_options(args: list[str], capsys: pytest.CaptureFixtur
     err = capsys.readouterr().err
     assert exit_.value.code == 2 and "Traceback" not in err
     assert f"argument {args[2]}: {args[3]} is outside the allowed range" in err, err
+
+
+def test_bench_refuses_to_compare_physics_where_nothing_is_simulated(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "trees", "--compare-physics"]) == 2
+    assert "--compare-physics is for world and episode, not trees" in capsys.readouterr().err

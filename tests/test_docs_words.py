@@ -47,7 +47,8 @@ def _problems(path: Path, *, root: Path = ROOT) -> list[str]:
 
 def test_something_is_scanned() -> None:
     names = {path.relative_to(ROOT).as_posix() for path in SCANNED}
-    assert {"README.md", "docs/TESTING.md", "models/ideal/placenet-tactile.md", "tests/conftest.py"} <= names
+    assert {"README.md", "docs/TESTING.md", "models/ideal/placenet-tactile.md",
+            "tests/conftest.py"} <= names
 
 
 @pytest.mark.parametrize("text,caught", [

@@ -4,10 +4,14 @@ world:   physics-only steps/s; steps/s with both pads sampled at 100 Hz; one tac
          against a bare ``rayTestBatch`` of the same 512 rays, on the default (realistic) and
          the ideal sensor profile, for a cylinder and a box; real-time factor of placing-like
          motion (arm + torso) with tactile on.
+         ``--compare-physics``: instead, the physics alone, with the pads and the placing-like
+         motion, each on the ``fast`` and on the ``reference`` physics settings
+         (sim_world/physics_settings.py), alternately in one run, and their ratios.
 episode: a full oracle placing run of trees/place_cylinder.xml: real-time factor, the
          executive's share (ticking + blackboard) of the wall time, the 20-seed IK time, and
          the wall time with ``--record``, ``--groot`` (a client polling at 20 Hz) and
-         ``--btlog`` against without.
+         ``--btlog`` against without. ``--compare-physics``: instead, episodes on the ``fast``
+         and the ``reference`` physics alternately, and the ratio.
 trees:   loading a generated 16,000-node tree file (unnamed siblings, the loader's worst case)
          against lxml parsing the same bytes and against constructing as many py_trees
          behaviours the default way (our nodes skip its uuid4 and logger until first use:
@@ -20,13 +24,17 @@ campaign: trials per minute on the pool vs on Ray (``placing_bt.commands.bench_c
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import gc
 import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 
@@ -143,6 +151,111 @@ def _placing_motion_rtf(world, seconds: float) -> float:
         world.command_torso(z0 - 0.02 * np.sin(np.pi * s))
         world.advance(0.01)
     return seconds / (time.perf_counter() - started)
+
+
+@contextlib.contextmanager
+def built_with(physics: str) -> Iterator[None]:
+    """Every ``SimWorld`` made inside is built with the physics settings ``physics`` by default
+    (the backends and commands build their worlds with the default configuration), so that a
+    tree asking for them does not rebuild its world at the handover."""
+    from sim_world import world as world_module
+
+    real = world_module.WorldConfig
+    while isinstance(real, functools.partial):  # nested: the inner choice replaces the outer
+        real = real.func
+    with mock.patch.object(world_module, "WorldConfig", functools.partial(real, physics=physics)):
+        yield
+
+
+CHUNK_SECONDS = 0.1  # simulated per timed chunk of --compare-physics
+COMPARED = ("fast", "reference")  # --compare-physics: the opt-in settings, then the default
+
+
+def _motion_chunk(world, start: tuple, seconds: float) -> None:
+    """The next ``CHUNK_SECONDS`` of the placing-like motion (``_placing_motion_rtf``'s)."""
+    q0, z0, t0 = start
+    end = world.time() + CHUNK_SECONDS - 1e-9
+    while world.time() < end:
+        s = ((world.time() - t0) / seconds) % 1.0
+        world.command_arm(q0 + 0.4 * np.sin(np.pi * s) * np.array([0, 0, 0, 0, 0, 0.5, 1.0]))
+        world.command_torso(z0 - 0.02 * np.sin(np.pi * s))
+        world.advance(0.01)
+
+
+def _chunk_times(kind: str, seconds: float) -> dict[str, list]:
+    """Wall and CPU seconds of each chunk, the two physics in lockstep: chunk i of the fast
+    world, then chunk i of the reference world, so that load on the machine hits both alike."""
+    changes = {"sample_period": 1e9} if kind == "physics" else {}
+    worlds = {name: _world(physics=name, **changes) for name in COMPARED}
+    starts = {key: (w.arm_positions(), w.torso_position(), w.time()) for key, w in worlds.items()}
+    times: dict[str, list] = {key: [] for key in worlds}
+    for _ in range(max(1, round(seconds / CHUNK_SECONDS))):
+        for key, world in worlds.items():
+            wall, cpu = time.perf_counter(), time.process_time()
+            if kind == "motion":
+                _motion_chunk(world, starts[key], seconds)
+            else:
+                for _ in range(round(CHUNK_SECONDS / world.config.dt)):
+                    world.step()
+            times[key].append((time.perf_counter() - wall, time.process_time() - cpu))
+    for world in worlds.values():
+        world.close()
+    return times
+
+
+def bench_world_compare_physics(seconds: float, repeats: int) -> None:
+    """The fast physics against the reference physics in lockstep chunks of 0.1 s simulated:
+    the real-time factors from the median chunk, the ratio as the median of the chunks' ratios
+    (by the wall clock, and by this process's CPU time, which other work on a loaded machine
+    does not inflate)."""
+    labels = {"physics": "physics only", "pads": "with pads at 100 Hz",
+              "motion": "placing-like motion"}
+    print(f"real-time factors over {repeats} x {seconds:g} s simulated, in lockstep chunks of "
+          f"{CHUNK_SECONDS:g} s, fast physics (reference physics):")
+    for kind, label in labels.items():
+        times: dict[str, list] = {name: [] for name in COMPARED}
+        for _ in range(repeats):
+            for key, values in _chunk_times(kind, seconds).items():
+                times[key].extend(values)
+        fast = CHUNK_SECONDS / statistics.median(t[0] for t in times["fast"])
+        reference = CHUNK_SECONDS / statistics.median(t[0] for t in times["reference"])
+        pairs = list(zip(times["fast"], times["reference"], strict=True))
+        wall = statistics.median(r[0] / f[0] for f, r in pairs)
+        cpu = statistics.median(r[1] / max(f[1], 1e-9) for f, r in pairs)
+        print(f"{label + ':':<22} {fast:6.2f} (reference physics {reference:6.2f}) = "
+              f"{wall:.2f} x  (by CPU time {cpu:.2f} x)")
+
+
+def bench_episode_compare_physics(pairs: int) -> None:
+    """Episodes on the fast and on the reference physics, alternately."""
+    from placing_bt.commands.trial import TrialSpec, run_trial
+
+    specs = {name: TrialSpec(tree=TREES / "place_cylinder.xml",
+                             ports={"in_hand_deg": "30", "physics": name}) for name in COMPARED}
+    run_trial(specs["reference"])  # warm-up: imports, the IK model
+    runs: dict[str, list] = {name: [] for name in COMPARED}
+    cpu: dict[str, list[float]] = {name: [] for name in COMPARED}
+
+    def episode(key: str) -> None:
+        started = time.process_time()
+        with built_with(key):
+            runs[key].append(run_trial(specs[key]).result)
+        cpu[key].append(runs[key][-1].sim_time_s / (time.process_time() - started))
+
+    for _ in range(pairs):  # alternate, so that load on the machine hits both alike
+        for key in COMPARED:
+            episode(key)
+    best = {key: min(results, key=lambda r: r.wall_time_s) for key, results in runs.items()}
+    for key, result in best.items():
+        print(f"episode, {key + ' physics:':<18} {result.status}, {result.sim_time_s:.2f} s "
+              f"simulated in {result.wall_time_s:.2f} s wall: real-time factor "
+              f"{result.sim_time_s / result.wall_time_s:.2f} (physics {result.physics})")
+    fast, reference = best["fast"], best["reference"]
+    ratio = ((fast.sim_time_s / fast.wall_time_s)
+             / (reference.sim_time_s / reference.wall_time_s))
+    print(f"episode real-time factor: {ratio:.2f} x the reference physics (by CPU time "
+          f"{max(cpu['fast']) / max(cpu['reference']):.2f} x; best of {pairs} alternating "
+          "pairs)")
 
 
 def bench_episode(pairs: int = 3) -> None:
@@ -371,21 +484,27 @@ def bench_tree_scripting(loads: int = 150) -> None:
 
 
 def main(what: str, *, seconds: float = 10.0, pairs: int = 3,
-         against: str | None = None) -> int:
+         against: str | None = None, compare_physics: bool = False) -> int:
     """Run the benchmark ``what``; an interrupt ends it at once, with no figures."""
     try:
-        return _run(what, seconds=seconds, pairs=pairs, against=against)
+        return _run(what, seconds=seconds, pairs=pairs, against=against,
+                    compare_physics=compare_physics)
     except KeyboardInterrupt:
         print(f"placing-bt bench {what}: interrupted, no figures", file=sys.stderr)
         return interrupts.EXIT_INTERRUPTED
 
 
-def _run(what: str, *, seconds: float, pairs: int, against: str | None) -> int:
+def _run(what: str, *, seconds: float, pairs: int, against: str | None,
+         compare_physics: bool) -> int:
     if what == "campaign":
         from placing_bt.commands.bench_campaign import bench_campaign
 
         return bench_campaign()
-    if what == "world":
+    if what == "world" and compare_physics:
+        bench_world_compare_physics(seconds, pairs)
+    elif what == "episode" and compare_physics:
+        bench_episode_compare_physics(pairs)
+    elif what == "world":
         bench_world(seconds)
     elif what == "trees":
         bench_trees(against=against)

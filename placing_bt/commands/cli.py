@@ -207,8 +207,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from placing_ros2 import bench as ros2_bench
 
         return ros2_bench.main()
+    if args.compare_physics and args.what not in ("world", "episode"):
+        print(f"placing-bt bench: --compare-physics is for world and episode, not {args.what}",
+              file=sys.stderr)
+        return 2
     return bench.main(args.what, seconds=args.seconds, pairs=args.pairs,
-                      against=args.against)
+                      against=args.against, compare_physics=args.compare_physics)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -256,6 +260,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="episode: plain/recorded episode pairs (best of them counts)")
     bench.add_argument("--against", metavar="REV",
                        help="trees: also time the tree loader of this git revision")
+    bench.add_argument("--compare-physics", action="store_true",
+                       help="world, episode: the fast physics settings against the reference "
+                            "(default) ones, alternately in one run; --pairs repeats")
     bench.set_defaults(func=cmd_bench)
     # Feature commands register themselves here, one line each: module.add_subcommand(sub)
     inject.add_subcommand(sub)

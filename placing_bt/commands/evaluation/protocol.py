@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 from placing_bt import shipped
 from placing_bt.estimation import DEFAULT_SENSOR
+from sim_world.physics_settings import DEFAULT_PHYSICS
 
 TREE = shipped.folder("trees") / "place_object.xml"
 TREE_FILES = (TREE, shipped.folder("trees") / "lib" / "place.xml")
@@ -60,6 +61,7 @@ class CampaignConfig:
     trials_per_cell: int = 1
     seed: int = 0
     sensor: str = DEFAULT_SENSOR  # the simulated sensor-and-grasp profile
+    physics: str = DEFAULT_PHYSICS  # the simulated physics settings (sim_world/physics_settings)
 
 
 @dataclass(frozen=True)
@@ -82,6 +84,7 @@ class TrialKey:
     repeat: int
     seed: int
     sensor: str = DEFAULT_SENSOR
+    physics: str = DEFAULT_PHYSICS
 
     @property
     def row_key(self) -> RowKey:
@@ -136,7 +139,8 @@ def plan_trials(config: CampaignConfig, cells: Sequence[Cell]) -> list[TrialKey]
                      repeat=repeat,
                      seed=trial_seed(campaign_seed=config.seed, object=cell.object,
                                      method=cell.method, arm_pose=pose, in_hand_deg=deg,
-                                     repeat=repeat), sensor=config.sensor)
+                                     repeat=repeat), sensor=config.sensor,
+                     physics=config.physics)
             for cell in cells
             for pose in range(config.arm_poses)
             for deg in config.in_hand_deg

@@ -30,6 +30,8 @@ def write_reports(*, out: Path, config: CampaignConfig, cells: Sequence[Cell],
         text += "\n" + render_comparison_table(int(number), table)
         text += (f"\nSimulated sensor-and-grasp profile: `{config.sensor}` "
                  "(docs/SENSOR_MODEL.md).\n")
+        text += (f"Simulated physics: `{config.physics}` (docs/SIMULATION.md, \"Physics "
+                 "settings and their speed\").\n")
         write_atomically(out / f"table{number}.md", text)
     summary = {
         "protocol": {**asdict(config), "tree": shipped.shown(TREE),
