@@ -12,12 +12,11 @@ from __future__ import annotations
 import argparse
 import os
 import re
-import stat
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 from placing_bt.output_files import NAME_MAX_BYTES
-from placing_bt.ports import SEED_RANGE, Range
+from py_trees_btcpp.ports import SEED_RANGE, Range
 
 
 class InputError(ValueError):
@@ -50,20 +49,6 @@ seed = ranged(int, SEED_RANGE)
 sim_seconds = ranged(float, Range(0.0, 3600.0, "s", low_open=True))
 workers = ranged(int, Range(1, 64, "processes"))
 count = ranged(int, Range(1, 10**6, ""))
-
-
-def read_regular_file(path: Path, *, limit: int, what: str) -> bytes:
-    """The bytes of ``path``, refusing anything but a regular file of at most ``limit`` bytes
-    (a device such as /dev/zero, a FIFO or a huge file would read until memory runs out)."""
-    descriptor = os.open(path, os.O_RDONLY | os.O_NONBLOCK)  # a FIFO must not block the open
-    with os.fdopen(descriptor, "rb") as handle:
-        if not stat.S_ISREG(os.fstat(descriptor).st_mode):
-            raise ValueError(f"not a regular file (a {what} must be a file, not a device, "
-                             "FIFO or directory)")
-        data = handle.read(limit + 1)
-    if len(data) > limit:
-        raise ValueError(f"larger than the {limit // (1024 * 1024)} MiB allowed for a {what}")
-    return data
 
 
 # --- the inputs of a command -------------------------------------------------------------------

@@ -42,10 +42,10 @@ import rerun.blueprint as rrb
 from py_trees.common import Status
 from scipy.spatial.transform import Rotation
 
-from placing_bt import blackboard
-from placing_bt.behaviours.base import node_path
 from placing_bt.output_files import create_new, partial_path
 from placing_bt.robot import TORSO_JOINT
+from py_trees_btcpp import blackboard
+from py_trees_btcpp.nodes.base import node_path
 
 if TYPE_CHECKING:
     from placing_bt.robot import Robot

@@ -18,10 +18,10 @@ from typing import Any
 import py_trees
 from py_trees.common import Status
 
-from placing_bt import blackboard
-from placing_bt.behaviours.control_base import tick_once
 from placing_bt.output_files import write_atomically
 from placing_bt.robot import Robot
+from py_trees_btcpp import blackboard
+from py_trees_btcpp.nodes.control_base import tick_once
 
 TICK_PERIOD = 0.01  # s: the seed code's 100 Hz contact monitoring
 

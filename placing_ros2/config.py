@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from placing_bt.diagnostics import BadInput
+from py_trees_btcpp.diagnostics import BadInput
 
 DEFAULT_FILE = Path(__file__).with_name("tiago.toml")
 RELIABILITIES = ("reliable", "best_effort")

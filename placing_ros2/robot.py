@@ -30,7 +30,6 @@ from xml.etree import ElementTree
 
 import numpy as np
 
-from placing_bt.diagnostics import BadInput
 from placing_bt.robot import (
     ARM_JOINTS,
     GRASP_FRAME,
@@ -43,6 +42,7 @@ from placing_bt.robot import (
 from placing_ros2 import messages
 from placing_ros2.config import Ros2Config
 from placing_ros2.ros import SpinningNode, qos_profile
+from py_trees_btcpp.diagnostics import BadInput
 
 FINGER_JOINTS = ("gripper_left_finger_joint", "gripper_right_finger_joint")  # the model's names
 REPEAT_REQUEST = 0.25  # s wall: an unanswered step request is sent again (a lost sample)

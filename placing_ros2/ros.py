@@ -12,7 +12,7 @@ import os
 import threading
 from typing import Any
 
-from placing_bt.diagnostics import BadInput
+from py_trees_btcpp.diagnostics import BadInput
 
 INSTALL = "pip install '.[ros2]'"
 DEFAULT_RMW = "rmw_fastrtps_cpp"

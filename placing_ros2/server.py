@@ -36,13 +36,13 @@ from typing import Any
 import numpy as np
 
 from placing_bt import interrupts
-from placing_bt.diagnostics import BadInput
 from placing_bt.output_files import write_atomically
 from placing_bt.robot import ARM_JOINTS, TORSO_JOINT
 from placing_ros2 import messages
 from placing_ros2.config import Ros2Config, load_config
 from placing_ros2.robot import FINGER_JOINTS
 from placing_ros2.ros import SpinningNode, qos_profile
+from py_trees_btcpp.diagnostics import BadInput
 
 FAULTS = ("none", "tactile-stops", "ft-nan", "torso-stuck", "pause")
 DESCENT_DROP = 0.005  # m below the torso's height at the handover: the descent has begun

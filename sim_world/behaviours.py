@@ -14,9 +14,9 @@ from typing import Any
 import numpy as np
 from py_trees.common import Status
 
-from placing_bt.behaviours.base import NodeFailure, PortedBehaviour
-from placing_bt.palette import register
-from placing_bt.ports import SEED_RANGE, Range, at_least, input_port, output_port, positive
+from py_trees_btcpp.nodes.base import NodeFailure, PortedBehaviour
+from py_trees_btcpp.ports import SEED_RANGE, Range, at_least, input_port, output_port, positive
+from py_trees_btcpp.registry import register
 from sim_world.sensor_profiles import DEFAULT_PROFILE, PROFILES
 from sim_world.world import (
     MAX_IN_HAND_DEG,

@@ -2,7 +2,7 @@
 
 ``HandoverSpec`` is what was asked for (object, in-hand angle, offset, arm pose, profile);
 ``handover_placement`` is where the person actually put it (the profile's offsets and tilts);
-``_HandoverProcess`` runs the handover as a small state machine on the world's steps (its
+``HandoverProcess`` runs the handover as a small state machine on the world's steps (its
 ``world`` is a ``sim_world.world.SimWorld``, untyped here so the two modules do not import
 each other). Also the geometry that keeps the object clear of the palm and the table.
 """
@@ -135,7 +135,7 @@ def handover_placement(spec: HandoverSpec, obj: ObjectSpec, profile: SensorProfi
 
 
 @dataclass
-class _HandoverProcess:
+class HandoverProcess:
     """The handover as a little state machine advanced by the world's steps (never blocks)."""
 
     spec: HandoverSpec

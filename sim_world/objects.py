@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from placing_bt.diagnostics import did_you_mean
-from placing_bt.inputs import read_regular_file
+from py_trees_btcpp.diagnostics import did_you_mean
+from py_trees_btcpp.files import read_regular_file
 
 CATALOGUE = Path(__file__).with_name("objects.toml")
 SHAPES = ("box", "cylinder", "mesh")

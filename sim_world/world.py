@@ -27,8 +27,8 @@ from sim_world.contact_loads import gripper_wrench, pad_forces
 from sim_world.handover import (  # noqa: F401 - HandoverSpec/HandoverError/MAX_IN_HAND_DEG re-exported
     MAX_IN_HAND_DEG,
     HandoverError,
+    HandoverProcess,
     HandoverSpec,
-    _HandoverProcess,
     handover_placement,
     quaternion_xyzw,
 )
@@ -123,7 +123,7 @@ class SimWorld:
         self._steps = 0
         self._steps_per_sample = round(self.config.sample_period / self.config.dt)
         self.handover_spec: HandoverSpec | None = None
-        self._handover: _HandoverProcess | None = None
+        self._handover: HandoverProcess | None = None
         self.release_height: float | None = None  # m above the table when commanded open
         self.release_time: float | None = None
         self._build()
@@ -523,7 +523,7 @@ class SimWorld:
         self.release_time = None
         self.pads.reset(spec.seed)
         self._rng = np.random.default_rng([self.seed, spec.seed])
-        self._handover = _HandoverProcess(spec=spec, obj=obj, q=q, start=self.time(),
+        self._handover = HandoverProcess(spec=spec, obj=obj, q=q, start=self.time(),
                                           placement=handover_placement(
                                               spec, obj, self.profile, self._rng))
         self._handover.begin(self, fingers=gripper or self)

@@ -25,9 +25,9 @@ from typing import Any, ClassVar
 
 from py_trees.common import Status
 
-from placing_bt import blackboard
-from placing_bt.behaviours.base import PortedBehaviour
-from placing_bt.behaviours.control_base import outcome_of, tick_once
+from py_trees_btcpp import blackboard
+from py_trees_btcpp.nodes.base import PortedBehaviour
+from py_trees_btcpp.nodes.control_base import outcome_of, tick_once
 
 PERIOD_S = 0.2  # the tick period of timed cases (durations sit at k * PERIOD + PERIOD / 2)
 
@@ -105,7 +105,7 @@ class FakeClock:
 
 
 def run_ours(case: Case) -> Trace:
-    from placing_bt.trees import load_tree
+    from py_trees_btcpp.trees import load_tree
 
     blackboard.reset()
     counters = {tag: LeafCounter(script) for tag, script in case.leaves.items()}

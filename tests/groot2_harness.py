@@ -21,15 +21,14 @@ from btcpp_oracle import PERIOD_S, Case, FakeClock, LeafCounter
 from lxml import etree
 from py_trees.common import Status
 
-from placing_bt import blackboard
-from placing_bt.behaviours.base import PortedBehaviour
-from placing_bt.behaviours.control_base import tick_once
 from placing_bt.groot2.btlog import BtlogWriter
 from placing_bt.groot2.layout import TreeLayout
 from placing_bt.groot2.monitor import StatusMonitor
 from placing_bt.groot2.server import Groot2Server
-from placing_bt.palette import default_palette
-from placing_bt.trees import load_tree
+from placing_bt.tree_files import default_palette, load_tree
+from py_trees_btcpp import blackboard
+from py_trees_btcpp.nodes.base import PortedBehaviour
+from py_trees_btcpp.nodes.control_base import tick_once
 
 REPLY_TIMEOUT_MS = 20_000  # a reply that never comes fails the test instead of hanging it
 _NAMES = {"S": "SUCCESS", "F": "FAILURE", "R": "RUNNING"}

@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 from btcpp_oracle import PERIOD_S, Case, btcpp_available, compare, run_btcpp, run_ours
 
-from placing_bt.behaviours.base import PortedBehaviour
-from placing_bt.behaviours.control import BTCPP_BUILTINS
+from py_trees_btcpp.nodes.base import PortedBehaviour
+from py_trees_btcpp.nodes.control import BTCPP_BUILTINS
 
 pytestmark = pytest.mark.skipif(not btcpp_available(),
                                 reason="behaviortreepy (the BT.CPP oracle) is not installed")
@@ -359,9 +359,9 @@ def test_switch_matches_a_scripting_enum(tmp_path: Path) -> None:
     """BT.CPP 4.10's Switch reads a registered enum name as its number on either side
     (details::CheckStringEquality looks the text up in the enums first), so case_2="GREEN"
     matches a variable 2 and a variable "GREEN". behaviortreepy cannot register enums."""
-    from placing_bt import blackboard  # noqa: PLC0415
-    from placing_bt.behaviours.control_base import outcome_of, tick_once  # noqa: PLC0415
-    from placing_bt.trees import load_tree  # noqa: PLC0415
+    from py_trees_btcpp import blackboard  # noqa: PLC0415
+    from py_trees_btcpp.nodes.control_base import outcome_of, tick_once  # noqa: PLC0415
+    from py_trees_btcpp.trees import load_tree  # noqa: PLC0415
 
     for value in ("2", "'GREEN'"):
         blackboard.reset()
@@ -445,7 +445,7 @@ LENIENT_CASES: list[RawCase] = [
 @pytest.mark.parametrize("case", LENIENT_CASES, ids=lambda case: case.name)
 def test_what_btcpp_accepts_loads_with_a_warning_and_runs_the_same(case: RawCase,
                                                                    tmp_path: Path) -> None:
-    from placing_bt.trees import load_tree  # noqa: PLC0415
+    from py_trees_btcpp.trees import load_tree  # noqa: PLC0415
 
     btcpp, ours = compare(case)
     assert ours.statuses == btcpp.statuses, f"BT.CPP {btcpp}\nours   {ours}"
@@ -471,7 +471,7 @@ REFUSED_CASES: list[RawCase] = [
 
 @pytest.mark.parametrize("case", REFUSED_CASES, ids=lambda case: case.name)
 def test_what_btcpp_refuses_is_refused(case: RawCase) -> None:
-    from placing_bt.trees import TreeError  # noqa: PLC0415
+    from py_trees_btcpp.trees import TreeError  # noqa: PLC0415
 
     with pytest.raises(RuntimeError):
         run_btcpp(case)

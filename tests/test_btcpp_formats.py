@@ -9,8 +9,9 @@ from pathlib import Path
 import pytest
 
 from placing_bt.commands.trial import palette as trial_palette
-from placing_bt.palette import groot_model_xml
-from placing_bt.trees import TreeError, load_tree
+from placing_bt.tree_files import load_tree
+from py_trees_btcpp.palette import groot_model_xml
+from py_trees_btcpp.trees import TreeError
 
 
 def write(tmp_path: Path, text: str) -> Path:

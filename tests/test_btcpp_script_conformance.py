@@ -9,7 +9,6 @@ BT.CPP throws out of the tick on a script error; here the node fails with the re
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from xml.sax.saxutils import escape
 
@@ -17,9 +16,9 @@ import py_trees
 import pytest
 from btcpp_oracle import Case, btcpp_available, compare, run_btcpp, run_ours
 
-from placing_bt import blackboard
-from placing_bt.behaviours.control import tick_once
-from placing_bt.scripting import (
+from py_trees_btcpp import blackboard
+from py_trees_btcpp.nodes.control import tick_once
+from py_trees_btcpp.scripting import (
     MAX_DEPTH,
     MAX_STRING_CHARS,
     ScriptError,
@@ -28,7 +27,7 @@ from placing_bt.scripting import (
     run,
     to_bool,
 )
-from placing_bt.trees import TreeError, load_tree
+from py_trees_btcpp.trees import TreeError, load_tree
 
 oracle = pytest.mark.skipif(not btcpp_available(),
                             reason="behaviortreepy (the BT.CPP oracle) is not installed")
@@ -226,18 +225,6 @@ def test_an_enum_name_is_a_double_as_in_btcpp_4_10() -> None:
         to_bool(run(compile_script("2"), env))
 
 
-def test_a_literal_beyond_64_bits_is_exit_2_before_the_run(tmp_path: Path,
-                                                           capsys: pytest.CaptureFixture[str]
-                                                           ) -> None:
-    from placing_bt.commands.cli import main
-
-    path = _tree(tmp_path, f'    <Script name="big" code="x := 0x{"f" * 3700}"/>')
-    out = tmp_path / "result.json"
-    assert main(["run", str(path), "--json", str(out), "--quiet"]) == 2
-    assert not out.exists()
-    assert f"{path}:3: node 'big' (Script)" in capsys.readouterr().err
-
-
 # --- 22.F8/F9: bounds -------------------------------------------------------------------------
 def _tree(tmp_path: Path, body: str) -> Path:
     path = tmp_path / "bounds.xml"
@@ -289,25 +276,6 @@ def test_the_blackboard_refuses_values_beyond_the_bounds(value: object, why: str
         blackboard.validate("/anything", value)
     assert blackboard.validate("/anything", 2 ** 63 - 1) == 2 ** 63 - 1
     assert blackboard.validate("/anything", "x" * MAX_STRING_CHARS) == "x" * MAX_STRING_CHARS
-
-
-def test_a_run_whose_string_overflows_still_writes_its_json(tmp_path: Path) -> None:
-    from placing_bt.commands.cli import main
-
-    path = tmp_path / "grow.xml"
-    path.write_text('<root BTCPP_format="4" main_tree_to_execute="Main">\n'
-                    '  <BehaviorTree ID="Main">\n    <Sequence>\n'
-                    "      <Script code=\"s := 'ab'\"/>\n"
-                    '      <Repeat num_cycles="60"><Script name="grow" code="s := s .. s"/>'
-                    "</Repeat>\n    </Sequence>\n  </BehaviorTree>\n</root>\n")
-    out = tmp_path / "result.json"
-    code = main(["run", str(path), "--json", str(out), "--quiet"])
-    assert code == 1
-    result = json.loads(out.read_text())
-    assert result["status"] == "FAILURE"
-    assert "grow" in result["failure_reason"]
-    assert f"the limit is {MAX_STRING_CHARS} characters" in result["failure_reason"]
-    assert out.stat().st_size < 4 * MAX_STRING_CHARS
 
 
 # --- 22.F17a: long left-associative chains ----------------------------------------------------

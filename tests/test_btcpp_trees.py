@@ -17,7 +17,8 @@ import pytest
 from btcpp_oracle import btcpp_available
 from lxml import etree
 
-from placing_bt.palette import category, default_palette, is_builtin
+from placing_bt.tree_files import default_palette
+from py_trees_btcpp.palette import category, is_builtin
 
 REPO = Path(__file__).resolve().parents[1]
 TREE_FILES = sorted((REPO / "trees").rglob("*.xml"))

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from placing_bt.commands.cli import main
+from py_trees_btcpp.value_bounds import MAX_STRING_CHARS
 
 TREES = Path(__file__).resolve().parents[1] / "trees"
 
@@ -76,3 +77,37 @@ def test_nodes_groot_writes_the_subtree_models_of_given_trees(tmp_path: Path) ->
     assert '<SubTree ID="Place">' in text and 'type="std::string"' in text
     assert main(["nodes", "--groot", str(out), str(tmp_path / "missing.xml")]) == 2
 
+
+# --- bounds of values: a run refuses them or reports them (the engine's own: script conformance)
+def _bounds_tree(tmp_path: Path, body: str) -> Path:
+    path = tmp_path / "bounds.xml"
+    path.write_text(f'<root BTCPP_format="4">\n  <BehaviorTree ID="Main">\n{body}\n'
+                    "  </BehaviorTree>\n</root>\n")
+    return path
+
+
+def test_a_literal_beyond_64_bits_is_exit_2_before_the_run(tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture[str]
+                                                           ) -> None:
+    path = _bounds_tree(tmp_path, f'    <Script name="big" code="x := 0x{"f" * 3700}"/>')
+    out = tmp_path / "result.json"
+    assert main(["run", str(path), "--json", str(out), "--quiet"]) == 2
+    assert not out.exists()
+    assert f"{path}:3: node 'big' (Script)" in capsys.readouterr().err
+
+
+def test_a_run_whose_string_overflows_still_writes_its_json(tmp_path: Path) -> None:
+    path = tmp_path / "grow.xml"
+    path.write_text('<root BTCPP_format="4" main_tree_to_execute="Main">\n'
+                    '  <BehaviorTree ID="Main">\n    <Sequence>\n'
+                    "      <Script code=\"s := 'ab'\"/>\n"
+                    '      <Repeat num_cycles="60"><Script name="grow" code="s := s .. s"/>'
+                    "</Repeat>\n    </Sequence>\n  </BehaviorTree>\n</root>\n")
+    out = tmp_path / "result.json"
+    code = main(["run", str(path), "--json", str(out), "--quiet"])
+    assert code == 1
+    result = json.loads(out.read_text())
+    assert result["status"] == "FAILURE"
+    assert "grow" in result["failure_reason"]
+    assert f"the limit is {MAX_STRING_CHARS} characters" in result["failure_reason"]
+    assert out.stat().st_size < 4 * MAX_STRING_CHARS

@@ -1,4 +1,4 @@
-"""The standard BT.CPP nodes of placing_bt.behaviours.control, timed on a fake robot clock."""
+"""The standard BT.CPP nodes of py_trees_btcpp.nodes.control, timed on a fake robot clock."""
 
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ from py_trees.behaviour import Behaviour
 from py_trees.common import Status
 from tree_support import FakeClock
 
-from placing_bt import blackboard
-from placing_bt.behaviours import control, control_base
-from placing_bt.behaviours.base import Literal, PortedBehaviour, Reference
-from placing_bt.ports import input_port
+from py_trees_btcpp import blackboard
+from py_trees_btcpp.nodes import control, control_base
+from py_trees_btcpp.nodes.base import Literal, PortedBehaviour, Reference
+from py_trees_btcpp.ports import input_port
 
 _OUTCOMES = {"S": Status.SUCCESS, "R": Status.RUNNING}
 

@@ -7,10 +7,10 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from placing_bt import blackboard
-from placing_bt.behaviours.base import Literal
 from placing_bt.behaviours.descend import CalibrateContact, DescendUntilContact
 from placing_bt.runner import Runner
+from py_trees_btcpp import blackboard
+from py_trees_btcpp.nodes.base import Literal
 from sim_world.behaviours import SimHandover
 from sim_world.world import SimWorld, TableConfig, WorldConfig
 

@@ -78,8 +78,8 @@ class _PadsOnly:
 
 
 def _placenet_node(robot: object, weights: str = "shipped"):
-    from placing_bt.behaviours.base import Literal
     from placing_bt.behaviours.estimate import EstimatePlacingNormal
+    from py_trees_btcpp.nodes.base import Literal
 
     node = EstimatePlacingNormal(name="estimate", bindings={
         "method": Literal("placenet-tactile"), "weights": Literal(weights)})

@@ -27,7 +27,8 @@ from test_btcpp_conformance import CASES as CONFORMANCE_CASES
 
 from placing_bt.groot2 import protocol
 from placing_bt.groot2.btlog import read_btlog
-from placing_bt.palette import default_palette, groot_model_xml
+from placing_bt.tree_files import default_palette
+from py_trees_btcpp.palette import groot_model_xml
 
 pytestmark = pytest.mark.skipif(not btcpp_available(),
                                 reason="behaviortreepy (the BT.CPP oracle) is not installed")
@@ -105,7 +106,7 @@ def stubbed_placing_tree() -> TreesCase:
     """trees/place_cylinder.xml and its lib/place.xml as one document, every leaf of ours
     replaced by a scripted ``Stub`` of the same name (BT.CPP knows none of our nodes); the
     composites, the SubTree with its remapping, literal port and model are kept."""
-    from placing_bt.behaviours.control import BTCPP_BUILTINS
+    from py_trees_btcpp.nodes.control import BTCPP_BUILTINS
 
     parser = etree.XMLParser(remove_comments=True)
     main = etree.parse(str(ROOT / "trees" / "place_cylinder.xml"), parser).getroot()
@@ -464,7 +465,7 @@ def test_a_real_run_is_watched_from_start_to_success(tmp_path: Path) -> None:
 def test_every_node_of_a_shipped_tree_has_one_uid(name: str) -> None:
     from placing_bt.commands.trial import palette
     from placing_bt.groot2.layout import TreeLayout
-    from placing_bt.trees import load_tree
+    from placing_bt.tree_files import load_tree
 
     nodes = palette()
     loaded = load_tree(ROOT / "trees" / name, palette=nodes)

@@ -27,8 +27,6 @@ from py_trees.common import Status
 from rerun.chunk import RrdReader
 
 import sim_world.behaviours  # noqa: F401 - registers the sim-only nodes in the palette
-from placing_bt import blackboard
-from placing_bt.behaviours.base import Literal, Reference, node_path
 from placing_bt.behaviours.descend import DescendUntilContact
 from placing_bt.behaviours.estimate import EstimatePlacingNormal
 from placing_bt.behaviours.move import MoveAbove
@@ -36,7 +34,10 @@ from placing_bt.commands.trial import Trial, TrialSpec, load, palette, run_trial
 from placing_bt.kinematics import rotation_angle
 from placing_bt.recording import verify_recording
 from placing_bt.runner import Runner, RunResult
-from placing_bt.trees import LoadedTree, load_tree
+from placing_bt.tree_files import load_tree
+from py_trees_btcpp import blackboard
+from py_trees_btcpp.nodes.base import Literal, Reference, node_path
+from py_trees_btcpp.trees import LoadedTree
 from sim_world.behaviours import SimHandover, SpotIsFree
 from sim_world.world import SimWorld
 

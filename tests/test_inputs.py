@@ -167,7 +167,7 @@ def test_fifo_is_refused_without_blocking(tmp_path: Path,
 
 def test_tree_file_over_the_size_cap_is_refused(tmp_path: Path,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    from placing_bt.trees import TREE_FILE_MAX_BYTES
+    from py_trees_btcpp.trees import TREE_FILE_MAX_BYTES
 
     big = tmp_path / "big.xml"
     big.write_bytes(b"<root/>" + b" " * TREE_FILE_MAX_BYTES)
@@ -179,7 +179,7 @@ def test_16000_unnamed_siblings_load_with_unique_names(tmp_path: Path) -> None:
     """The worst case of the sibling naming (it was quadratic): 16,000 nodes, one parent.
     An explicit name that looks like a generated one is kept and skipped by the numbering."""
     from placing_bt.commands.bench import generated_tree_xml
-    from placing_bt.trees import load_tree
+    from placing_bt.tree_files import load_tree
 
     text = generated_tree_xml(16_000).replace("<AlwaysSuccess/>",
                                               '<AlwaysSuccess name="AlwaysSuccess_3"/>', 1)
@@ -227,7 +227,7 @@ def test_include_via_a_symlink_out_of_the_folder_is_refused(
 
 
 def test_include_from_a_tree_path_folder_loads(tmp_path: Path) -> None:
-    from placing_bt.trees import load_tree
+    from placing_bt.tree_files import load_tree
 
     _library(tmp_path / "elsewhere")
     (tmp_path / "trees").mkdir()

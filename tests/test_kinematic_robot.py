@@ -102,7 +102,8 @@ _ISOLATED = textwrap.dedent("""
             return None
 
     sys.meta_path.insert(0, Blocker())
-    import placing_bt.ports, placing_bt.trees, placing_bt.palette, placing_bt.behaviours
+    import py_trees_btcpp.ports, py_trees_btcpp.trees, py_trees_btcpp.palette, placing_bt.behaviours
+    import placing_bt.tree_files
     import placing_bt.runner, placing_bt.estimation, placing_bt.recording, placing_bt.faults
     import placing_bt.commands.trial, placing_bt.backends, placing_bt.robot, placing_bt.scene
     from pathlib import Path

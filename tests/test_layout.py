@@ -110,8 +110,8 @@ def _named(cell: str, suffix: str) -> set[str]:
 
 def test_the_layout_table_has_a_row_for_every_package_and_names_its_modules() -> None:
     rows = _layout_rows()
-    packages = sorted({path.parent for path in (ROOT / "placing_bt").rglob("__init__.py")}
-                      | {ROOT / "sim_world"})
+    packages = sorted({path.parent for top in ("placing_bt", "py_trees_btcpp")
+                       for path in (ROOT / top).rglob("__init__.py")} | {ROOT / "sim_world"})
     for package in packages:
         folder = f"{package.relative_to(ROOT).as_posix()}/"
         assert folder in rows, f"README Layout: no row for {folder}"

@@ -11,8 +11,9 @@ import py_trees
 import pytest
 from tree_support import _fresh_state, write  # noqa: F401 - _fresh_state is the autouse fixture
 
-from placing_bt.behaviours.control import AlwaysFailure, AlwaysSuccess, Inverter, Sequence
-from placing_bt.trees import TreeError, load_tree
+from placing_bt.tree_files import load_tree
+from py_trees_btcpp.nodes.control import AlwaysFailure, AlwaysSuccess, Inverter, Sequence
+from py_trees_btcpp.trees import TreeError
 
 
 def _fields(node: py_trees.behaviour.Behaviour) -> set[str]:

@@ -12,9 +12,9 @@ import numpy as np
 import py_trees
 import pytest
 
-from placing_bt import blackboard
-from placing_bt.behaviours.base import Literal
 from placing_bt.runner import Runner
+from py_trees_btcpp import blackboard
+from py_trees_btcpp.nodes.base import Literal
 from sim_world.behaviours import (
     MAX_RELEASE_HEIGHT,
     CheckPlacement,

@@ -1,4 +1,4 @@
-"""Port conversion and checks (placing_bt.ports): every literal rule from both sides.
+"""Port conversion and checks (py_trees_btcpp.ports): every literal rule from both sides.
 
 Tree files reach these through the loader (test_trees.py); here each rule on its own.
 """
@@ -10,7 +10,7 @@ import re
 
 import pytest
 
-from placing_bt.ports import (
+from py_trees_btcpp.ports import (
     Direction,
     PortTypeError,
     Range,

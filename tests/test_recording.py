@@ -20,13 +20,14 @@ from rerun.chunk import RrdReader
 from scipy.spatial.transform import Rotation
 
 import sim_world.behaviours  # noqa: F401 - registers the sim-only nodes in the palette
-from placing_bt import blackboard
-from placing_bt.behaviours.base import Literal
 from placing_bt.behaviours.descend import CalibrateContact, DescendUntilContact
 from placing_bt.behaviours.estimate import EstimatePlacingNormal
 from placing_bt.recording import Recorder, verify_recording
 from placing_bt.runner import Runner, RunResult
-from placing_bt.trees import LoadedTree, load_tree
+from placing_bt.tree_files import load_tree
+from py_trees_btcpp import blackboard
+from py_trees_btcpp.nodes.base import Literal
+from py_trees_btcpp.trees import LoadedTree
 from sim_world.behaviours import SimHandover
 from sim_world.world import SimWorld
 

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-from placing_bt.diagnostics import BadInput
+from py_trees_btcpp.diagnostics import BadInput
 
 if importlib.util.find_spec("rclpy") is None:
     pytest.skip("rclpy is missing: install the ros2 extra with pip install '.[ros2]'",

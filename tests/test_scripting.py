@@ -15,9 +15,10 @@ from pathlib import Path
 import py_trees
 import pytest
 
-from placing_bt import blackboard
-from placing_bt.behaviours.control import tick_once
-from placing_bt.scripting import (
+from placing_bt.tree_files import load_tree
+from py_trees_btcpp import blackboard
+from py_trees_btcpp.nodes.control import tick_once
+from py_trees_btcpp.scripting import (
     MAX_DEPTH,
     MAX_SCRIPT_CHARS,
     ScriptError,
@@ -25,7 +26,7 @@ from placing_bt.scripting import (
     compile_script,
     run,
 )
-from placing_bt.trees import TreeError, load_tree
+from py_trees_btcpp.trees import TreeError
 
 
 class Env:

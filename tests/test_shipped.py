@@ -87,7 +87,8 @@ def test_version_is_the_installed_distributions(capsys: pytest.CaptureFixture[st
 
 def _source_packages() -> set[str]:
     return {".".join(init.parent.relative_to(ROOT).parts)
-            for package in ("placing_bt", "sim_world") for init in (ROOT / package).rglob(
+            for package in ("placing_bt", "py_trees_btcpp", "sim_world", "placing_ros2")
+            for init in (ROOT / package).rglob(
                 "__init__.py")}
 
 

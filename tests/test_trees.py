@@ -32,10 +32,11 @@ from tree_support import (  # noqa: F401 - _fresh_state is the autouse fixture
     write,
 )
 
-from placing_bt import blackboard
-from placing_bt.behaviours.base import Literal, PortedBehaviour, Reference
-from placing_bt.palette import describe_palette, groot_model_xml, register
-from placing_bt.ports import input_port
+from py_trees_btcpp import blackboard
+from py_trees_btcpp.nodes.base import Literal, PortedBehaviour, Reference
+from py_trees_btcpp.palette import describe_palette, groot_model_xml
+from py_trees_btcpp.ports import input_port
+from py_trees_btcpp.registry import register
 
 
 # --- positive cases ---------------------------------------------------------------------------

@@ -12,11 +12,12 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from placing_bt import blackboard
-from placing_bt.behaviours.base import PortedBehaviour
-from placing_bt.palette import register
-from placing_bt.ports import input_port, output_port
-from placing_bt.trees import LoadedTree, TreeError, load_tree
+from placing_bt.tree_files import load_tree
+from py_trees_btcpp import blackboard
+from py_trees_btcpp.nodes.base import PortedBehaviour
+from py_trees_btcpp.ports import input_port, output_port
+from py_trees_btcpp.registry import register
+from py_trees_btcpp.trees import LoadedTree, TreeError
 
 PALETTE: dict[str, type] = {}
 

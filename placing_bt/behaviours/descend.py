@@ -12,11 +12,11 @@ from __future__ import annotations
 import numpy as np
 from py_trees.common import Status
 
-from placing_bt.behaviours.base import NodeFailure, PortedBehaviour
 from placing_bt.behaviours.sensing import FrameCollector, StaleWatch, checked_frame
-from placing_bt.palette import register
-from placing_bt.ports import Range, at_least, input_port, output_port, positive
 from placing_bt.robot import Robot
+from py_trees_btcpp.nodes.base import NodeFailure, PortedBehaviour
+from py_trees_btcpp.ports import Range, at_least, input_port, output_port, positive
+from py_trees_btcpp.registry import register
 
 # The pads' noise floor for the contact statistic (the change of a pad's mean activation):
 # per-taxel noise sd 0.01 (the Myrmex's, docs/INPUTS.md) averaged over 256 taxels gives a mean

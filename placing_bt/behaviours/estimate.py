@@ -12,7 +12,6 @@ from typing import Any
 import numpy as np
 from py_trees.common import Status
 
-from placing_bt.behaviours.base import Literal, NodeFailure, PortedBehaviour
 from placing_bt.behaviours.sensing import FrameCollector
 from placing_bt.estimation import (
     METHODS,
@@ -23,8 +22,9 @@ from placing_bt.estimation import (
 )
 from placing_bt.estimation.oracle import OracleEstimator
 from placing_bt.estimation.rotations import angle_between
-from placing_bt.palette import register
-from placing_bt.ports import SEED_RANGE, Range, at_least, input_port, output_port
+from py_trees_btcpp.nodes.base import Literal, NodeFailure, PortedBehaviour
+from py_trees_btcpp.ports import SEED_RANGE, Range, at_least, input_port, output_port
+from py_trees_btcpp.registry import register
 
 SHIPPED_WEIGHTS = "shipped"
 

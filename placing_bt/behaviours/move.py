@@ -20,11 +20,11 @@ from typing import Any
 import numpy as np
 from py_trees.common import Status
 
-from placing_bt.behaviours.base import NodeFailure, PortedBehaviour
 from placing_bt.kinematics import IKOptions, IKResult, ReorientationIK
-from placing_bt.palette import register
-from placing_bt.ports import Range, at_least, input_port, output_port, positive
 from placing_bt.robot import Robot
+from py_trees_btcpp.nodes.base import NodeFailure, PortedBehaviour
+from py_trees_btcpp.ports import Range, at_least, input_port, output_port, positive
+from py_trees_btcpp.registry import register
 
 # A pure position move has no reason to accept the reorientation's position-relaxed fallback:
 # a grasp point 3 cm off would put the object 3 cm beside the chosen spot.

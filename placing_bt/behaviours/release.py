@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
-from placing_bt.behaviours.base import PortedBehaviour
-from placing_bt.palette import register
-from placing_bt.ports import Range, input_port, positive
+from py_trees_btcpp.nodes.base import PortedBehaviour
+from py_trees_btcpp.ports import Range, input_port, positive
+from py_trees_btcpp.registry import register
 
 
 class _Ramp(PortedBehaviour):

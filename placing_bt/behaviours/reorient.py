@@ -14,11 +14,11 @@ from typing import Any
 import numpy as np
 from py_trees.common import Status
 
-from placing_bt.behaviours.base import PortedBehaviour
 from placing_bt.estimation.rotations import angle_between, axis_angle_to_matrix
 from placing_bt.kinematics import IKOptions, IKResult, ReorientationIK
-from placing_bt.palette import register
-from placing_bt.ports import Range, at_least, input_port, output_port, positive
+from py_trees_btcpp.nodes.base import PortedBehaviour
+from py_trees_btcpp.ports import Range, at_least, input_port, output_port, positive
+from py_trees_btcpp.registry import register
 
 _IK_CACHE: dict[tuple, ReorientationIK] = {}
 

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from placing_bt.behaviours.base import NodeFailure
 from placing_bt.robot import Robot, TactileFrame
+from py_trees_btcpp.nodes.base import NodeFailure
 
 STALE_TICKS = 5  # identical stamps in a row before the sensor counts as stale
 

@@ -311,7 +311,7 @@ def bench_trees(*, nodes: int = 16_000, against: str | None = None) -> None:
     from lxml import etree
 
     from placing_bt.commands.trial import palette
-    from placing_bt.trees import load_tree
+    from placing_bt.tree_files import load_tree
 
     nodes_palette = palette()
     with tempfile.TemporaryDirectory() as name:
@@ -337,12 +337,13 @@ def bench_tree_scripting(loads: int = 150) -> None:
     script language and pre/post conditions, against the same loader with them switched off
     (the loader before scripting). The two alternate load by load in one run; the fastest load
     of each counts (the machine's load only ever adds time)."""
-    from placing_bt import blackboard, trees
+    from placing_bt.tree_files import SHIPPED_TREES, default_palette
+    from py_trees_btcpp import blackboard, trees
 
     path = TREES / "lib" / "place_safe.xml"
-    palette = trees._merged_palette(trees.default_palette())
+    palette = trees.merged_palette(default_palette())
 
-    class WithoutScripting(trees._Loader):
+    class WithoutScripting(trees.Loader):
         def check_underscore(self, attribute: str, where: str, label: str) -> None:
             return None
 
@@ -355,14 +356,14 @@ def bench_tree_scripting(loads: int = 150) -> None:
         gc.disable()
         try:
             started = time.perf_counter()
-            loader_class(palette, {}, {}).load(path)
+            loader_class(palette, {}, {}, search_path=[SHIPPED_TREES]).load(path)
             return time.perf_counter() - started
         finally:
             gc.enable()
 
     scripted, plain = [], []
     for _ in range(loads):
-        scripted.append(load(trees._Loader))
+        scripted.append(load(trees.Loader))
         plain.append(load(WithoutScripting))
     best, baseline = min(scripted[5:]), min(plain[5:])  # the first loads warm up
     print(f"load trees/lib/place_safe.xml: {1000 * best:.2f} ms with scripting support, "

@@ -32,9 +32,9 @@ from pathlib import Path  # noqa: E402
 from placing_bt import backends, faults, inputs, shipped  # noqa: E402
 from placing_bt.commands import evaluation, inject, train  # noqa: E402
 from placing_bt.commands.evaluation import compare  # noqa: E402
-from placing_bt.diagnostics import BadInput  # noqa: E402
 from placing_bt.groot2 import options as groot2_options  # noqa: E402
 from placing_bt.output_files import no_space, write_atomically  # noqa: E402
+from py_trees_btcpp.diagnostics import BadInput  # noqa: E402
 
 EXIT_SUCCESS, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -154,7 +154,7 @@ def _summary(result: object) -> str:
 
 
 def cmd_nodes(args: argparse.Namespace) -> int:
-    from placing_bt.palette import describe_palette, groot_model_xml
+    from py_trees_btcpp.palette import describe_palette, groot_model_xml
 
     try:
         palette = _palette(args.robot)
@@ -162,7 +162,8 @@ def cmd_nodes(args: argparse.Namespace) -> int:
         print(f"placing-bt: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if args.groot:
-        from placing_bt.trees import TreeError, load_tree, tree_inputs
+        from placing_bt.tree_files import load_tree, tree_inputs
+        from py_trees_btcpp.trees import TreeError
 
         try:
             read = [file for path in args.trees for file in tree_inputs(path)]

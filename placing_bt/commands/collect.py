@@ -45,7 +45,7 @@ from placing_bt.executors import (
     default_workers,
     make_executor,
 )
-from placing_bt.ports import Range
+from py_trees_btcpp.ports import Range
 from sim_world.objects import ObjectSpec
 from sim_world.sensor_profiles import DEFAULT_PROFILE, PROFILES, sensor_profile
 from sim_world.tiago import FINGER_TRAVEL

@@ -11,13 +11,13 @@ from typing import Any
 
 from placing_bt import inputs, interrupts, shipped
 from placing_bt.backends import DEFAULT as DEFAULT_ROBOT
-from placing_bt.diagnostics import BadInput, describe_exception
 from placing_bt.faults.checks import Check, Outcome, check_expectation, check_safety
 from placing_bt.faults.errors import PlanError, PlanProblem
 from placing_bt.faults.injector import Injector
 from placing_bt.faults.plan import Plan
 from placing_bt.faults.reader import load_plan
 from placing_bt.output_files import cache_dir
+from py_trees_btcpp.diagnostics import BadInput, describe_exception
 
 SUITE = shipped.folder("faults")
 

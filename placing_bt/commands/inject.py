@@ -12,13 +12,13 @@ from placing_bt import inputs, interrupts, shipped
 from placing_bt.backends import add_robot_option
 from placing_bt.commands.fault_suite import SUITE, run_plan, run_suite, suite_plans
 from placing_bt.commands.trial import trial_inputs
-from placing_bt.diagnostics import BadInput
 from placing_bt.faults.checks import Outcome
 from placing_bt.faults.node_coverage import coverage, coverage_json, coverage_text
 from placing_bt.faults.plan import Plan
 from placing_bt.faults.reader import load_plan
 from placing_bt.groot2 import options as groot2_options
 from placing_bt.output_files import write_atomically
+from py_trees_btcpp.diagnostics import BadInput
 
 
 def add_subcommand(sub: Any) -> None:

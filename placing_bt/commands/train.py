@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from placing_bt import inputs
-from placing_bt.ports import Range
+from py_trees_btcpp.ports import Range
 
 if TYPE_CHECKING:
     from placing_bt.estimation.dataset import Dataset

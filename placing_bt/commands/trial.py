@@ -18,11 +18,12 @@ from pathlib import Path
 import py_trees
 
 from placing_bt import backends, blackboard, interrupts
-from placing_bt.diagnostics import BadInput
 from placing_bt.estimation import EstimatorError, default_weights
 from placing_bt.output_files import no_space
 from placing_bt.runner import Runner, RunResult
-from placing_bt.trees import LoadedTree, TreeError, load_tree, tree_inputs
+from placing_bt.tree_files import load_tree, tree_inputs
+from py_trees_btcpp.diagnostics import BadInput
+from py_trees_btcpp.trees import LoadedTree, TreeError
 
 
 @dataclass
@@ -74,7 +75,7 @@ def backend(name: str = backends.DEFAULT) -> backends.Backend:
 
 def palette(robot: str = backends.DEFAULT) -> dict[str, type]:
     """The node palette: the executive's nodes and those of the backend ``robot``."""
-    from placing_bt.palette import default_palette
+    from placing_bt.tree_files import default_palette
 
     backend(robot).register_nodes()
     return default_palette()

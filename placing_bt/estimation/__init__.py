@@ -12,13 +12,13 @@ from __future__ import annotations
 from pathlib import Path
 
 from placing_bt import shipped
-from placing_bt.diagnostics import closest
 from placing_bt.estimation.interface import (
     Estimate,
     Estimator,
     EstimatorError,
     placing_normal_world,
 )
+from py_trees_btcpp.diagnostics import closest
 
 __all__ = ["METHODS", "Estimate", "Estimator", "EstimatorError", "default_weights",
            "make_estimator", "placing_normal_world"]

@@ -28,7 +28,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from placing_bt.ports import Range
+from py_trees_btcpp.ports import Range
 
 EXECUTORS: tuple[str, ...] = ("pool", "ray")
 DEFAULT_MAX_ATTEMPTS = 3  # a task that kills this many workers is given up

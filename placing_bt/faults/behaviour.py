@@ -10,11 +10,11 @@ from typing import Any, Protocol
 from py_trees.behaviour import Behaviour
 from py_trees.common import Status
 
-from placing_bt import blackboard
-from placing_bt.behaviours.base import PortedBehaviour, node_path
-from placing_bt.behaviours.control import ControlDecorator
 from placing_bt.faults.errors import InjectedFault
 from placing_bt.faults.registry import REQUIRED, STATUSES, Injection, Param, register_injection
+from py_trees_btcpp import blackboard
+from py_trees_btcpp.nodes.base import PortedBehaviour, node_path
+from py_trees_btcpp.nodes.control import ControlDecorator
 
 
 class _Armed(Protocol):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 
-from placing_bt.diagnostics import BadInput, Problem, did_you_mean
+from py_trees_btcpp.diagnostics import BadInput, Problem, did_you_mean
 
 # One "file:line: message" problem: the same record as a tree file's problems.
 PlanProblem = Problem

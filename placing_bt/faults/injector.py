@@ -14,8 +14,6 @@ import py_trees
 from py_trees.behaviour import Behaviour
 from py_trees.common import Status
 
-from placing_bt.behaviours.base import node_path
-from placing_bt.diagnostics import describe_exception
 from placing_bt.faults.behaviour import BehaviourFault
 from placing_bt.faults.errors import PlanError, PlanProblem, hint
 from placing_bt.faults.globs import NodeGlob
@@ -27,6 +25,8 @@ from placing_bt.faults.safety import SafetyWatch
 from placing_bt.robot import Robot
 from placing_bt.runner import Runner
 from placing_bt.scene import Scene, scene_of
+from py_trees_btcpp.diagnostics import describe_exception
+from py_trees_btcpp.nodes.base import node_path
 
 _FROM_ROBOT = object()  # the default scene: the robot itself, if it is one
 FAULT_LOG_KEY = "/fault_log"  # what the injector did, one line per activation (in the JSON)

@@ -21,8 +21,9 @@ from placing_bt.faults.plan import (
     Plan,
     Trigger,
 )
-from placing_bt.faults.registry import REQUIRED, Injection, Param, _as_str, injections
-from placing_bt.inputs import plain_name_problem, read_regular_file
+from placing_bt.faults.registry import REQUIRED, Injection, Param, as_str, injections
+from placing_bt.inputs import plain_name_problem
+from py_trees_btcpp.files import read_regular_file
 
 _TICKS = Param("ticks", "int", None, "how many ticks of the node it lasts", minimum=1)
 
@@ -264,7 +265,7 @@ class _PlanReader:
                               index)
             return Trigger("time", time=time)
         try:
-            return Trigger("when", condition=parse_condition(_as_str(table["when"])))
+            return Trigger("when", condition=parse_condition(as_str(table["when"])))
         except ValueError as problem:
             self.error(self.where.key("fault", index, "when"), f"'when': {problem}")
             return Trigger("time", time=math.inf)

@@ -31,7 +31,7 @@ class Param:
 
     def convert(self, value: Any) -> Any:
         """The TOML value as this parameter's type; raise ValueError saying why not."""
-        checker = {"int": _as_int, "float": _as_float, "str": _as_str, "bool": _as_bool,
+        checker = {"int": _as_int, "float": _as_float, "str": as_str, "bool": _as_bool,
                    "vector3": _as_vector3}[self.kind]
         converted = checker(value)
         if self.choices and converted not in self.choices:
@@ -61,7 +61,7 @@ def _as_float(value: Any) -> float:
     return float(value)
 
 
-def _as_str(value: Any) -> str:
+def as_str(value: Any) -> str:
     if not isinstance(value, str):
         raise ValueError(f"expected a string, got {value!r}")
     return value

@@ -20,10 +20,10 @@ from pathlib import Path
 from lxml import etree
 from py_trees.behaviour import Behaviour
 
-from placing_bt.behaviours.decorators import SubTreeNode
-from placing_bt.palette import format_literal, groot_model_xml, ports_of
-from placing_bt.ports import Direction
-from placing_bt.trees import LoadedTree
+from py_trees_btcpp.nodes.decorators import SubTreeNode
+from py_trees_btcpp.palette import format_literal, groot_model_xml, ports_of
+from py_trees_btcpp.ports import Direction
+from py_trees_btcpp.trees import LoadedTree
 
 _GENERIC_TAGS = ("Action", "Condition", "Decorator", "Control")
 _PARSER = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,

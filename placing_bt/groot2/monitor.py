@@ -27,9 +27,9 @@ import py_trees
 from py_trees.behaviour import Behaviour
 from py_trees.common import Status
 
-from placing_bt.behaviours.control_base import add_pre_tick_hook, remove_pre_tick_hook
 from placing_bt.groot2 import protocol
 from placing_bt.groot2.layout import LayoutNode, TreeLayout
+from py_trees_btcpp.nodes.control_base import add_pre_tick_hook, remove_pre_tick_hook
 
 Listener = Callable[[int, int, int, int], None]
 Gate = Callable[[Behaviour], "Status | None"]

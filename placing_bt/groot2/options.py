@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from placing_bt.diagnostics import BadInput
+from py_trees_btcpp.diagnostics import BadInput
 
 DEFAULT_PORT = 1667  # BT.CPP's Groot2Publisher default; the publisher takes PORT + 1
 MIN_PORT, MAX_PORT = 1024, 65534

@@ -28,12 +28,12 @@ import zmq
 from py_trees.behaviour import Behaviour
 from py_trees.common import Status
 
-from placing_bt import blackboard
-from placing_bt.behaviours.decorators import SubTreeNode
 from placing_bt.groot2 import encoding, protocol
 from placing_bt.groot2.layout import Subtree, TreeLayout
 from placing_bt.groot2.monitor import StatusMonitor
 from placing_bt.groot2.options import DEFAULT_PORT
+from py_trees_btcpp import blackboard
+from py_trees_btcpp.nodes.decorators import SubTreeNode
 
 POLL_MS = 100
 MAX_TRANSITIONS = 1000  # what BT.CPP keeps while recording

@@ -12,10 +12,10 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from placing_bt.diagnostics import BadInput
 from placing_bt.groot2.btlog import BtlogWriter
 from placing_bt.groot2.layout import TreeLayout
 from placing_bt.groot2.monitor import StatusMonitor
+from py_trees_btcpp.diagnostics import BadInput
 
 
 class Session:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from placing_bt.commands.evaluation.pool import _execute, worker_setup
+from placing_bt.commands.evaluation.pool import execute_trials, worker_setup
 from placing_bt.commands.evaluation.preflight import preflight
 from placing_bt.commands.evaluation.protocol import (
     CampaignConfig,
@@ -20,7 +20,7 @@ from placing_bt.commands.evaluation.protocol import (
     plan_cells,
     plan_trials,
 )
-from placing_bt.commands.evaluation.reports import _git_revision, write_reports
+from placing_bt.commands.evaluation.reports import git_revision, write_reports
 from placing_bt.commands.evaluation.storage import (
     KEY_COLUMNS,
     check_manifest,
@@ -134,7 +134,7 @@ def _run_locked(config: CampaignConfig, *, out: Path, workers: int | None, limit
         if todo:
             pool.start()
             described = pool.describe()
-            for row in _execute(todo, pool=pool, out=out, progress=progress,
+            for row in execute_trials(todo, pool=pool, out=out, progress=progress,
                                 initial=len(rows), total=len(plan), outcome=outcome):
                 rows.append(row)
                 outcome.ran += 1
@@ -154,7 +154,7 @@ def _run_locked(config: CampaignConfig, *, out: Path, workers: int | None, limit
             {"trials": outcome.ran, "wall_s": round(outcome.wall_s, 1),
              "workers": described.get("workers", workers), **described,
              "retried": outcome.retried, "worker_lost": outcome.abandoned,
-             "interrupted": outcome.interrupted, "git": _git_revision()})
+             "interrupted": outcome.interrupted, "git": git_revision()})
         write_atomically(manifest_path, json.dumps(manifest, indent=2) + "\n")
     if outcome.complete:
         write_reports(out=out, config=config, cells=cells, rows=rows, weights=weights,

@@ -28,7 +28,7 @@ from placing_bt.executors import (
     check_executor_options,
 )
 from placing_bt.output_files import NoSpaceError
-from placing_bt.ports import Range
+from py_trees_btcpp.ports import Range
 
 
 def _split(values: Sequence[str] | None) -> tuple[str, ...] | None:

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from placing_bt.commands.evaluation.paper import METHOD_LABELS, OBJECT_LABELS
-from placing_bt.commands.evaluation.stats import _mean_std
+from placing_bt.commands.evaluation.stats import mean_std
 from placing_bt.commands.evaluation.storage import Row
 
 
@@ -79,7 +79,7 @@ def _plot_error_vs_angle(plt: Any, *, table: Mapping[str, Any], rows: Sequence[R
         means, stds, rates = [], [], []
         for angle in angles:
             at = [r for r in mine if float(r["in_hand_deg"]) == angle]
-            mean, std = _mean_std([float(r["angular_error_rad"]) for r in at
+            mean, std = mean_std([float(r["angular_error_rad"]) for r in at
                                    if r["angular_error_rad"]])
             means.append(math.nan if mean is None else mean)
             stds.append(math.nan if std is None else std)

@@ -1,7 +1,7 @@
 """Running trials: one trial through the real tree file, on any executor (placing_bt.executors).
 
 ``run_one`` is the task every executor runs; ``worker_setup`` what each worker process runs
-once before its first trial; ``_execute`` streams the rows of finished trials to results.csv
+once before its first trial; ``execute_trials`` streams the rows of finished trials to results.csv
 as the executor reports them, whichever executor it is (the local spawn pool or Ray actors).
 """
 
@@ -101,7 +101,7 @@ class Counts(Protocol):
     abandoned: int
 
 
-def _execute(todo: Sequence[TrialKey], *, pool: Executor, out: Path, progress: bool,
+def execute_trials(todo: Sequence[TrialKey], *, pool: Executor, out: Path, progress: bool,
              initial: int, total: int, outcome: Counts) -> Iterator[Row]:
     """Run ``todo`` on ``pool``, appending each finished row to results.csv as it arrives."""
     from tqdm import tqdm

@@ -67,11 +67,11 @@ def _check_weights(methods: Iterable[str], *, sensor: str = DEFAULT_SENSOR
             make_estimator(method, weights=path)
         except EstimatorError as error:
             raise CampaignError(f"method {method}: {error}") from None
-        weights[method] = {"path": str(path), "sha256": _sha256(path)}
+        weights[method] = {"path": str(path), "sha256": file_sha256(path)}
     return weights
 
 
-def _sha256(path: Path) -> str:
+def file_sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 

@@ -46,7 +46,7 @@ def write_reports(*, out: Path, config: CampaignConfig, cells: Sequence[Cell],
                    "trial_wall_sum_s": round(sum(float(r["wall_time_s"]) for r in rows), 1),
                    "trials_retried": sum(i.get("retried", 0) for i in invocations),
                    "trials_worker_lost": sum(i.get("worker_lost", 0) for i in invocations),
-                   "git": _git_revision()},
+                   "git": git_revision()},
     }
     write_atomically(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     write_plots(out=out, tables=tables, rows=rows, in_hand_deg=config.in_hand_deg)
@@ -56,7 +56,7 @@ def _rounded_mean(values: Sequence[float]) -> float | None:
     return round(statistics.fmean(values), 3) if values else None
 
 
-def _git_revision() -> str | None:
+def git_revision() -> str | None:
     """The checkout's revision; None from an installed wheel (or without git)."""
     checkout = shipped.checkout()
     if checkout is None:

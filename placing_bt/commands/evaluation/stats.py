@@ -28,7 +28,7 @@ def wilson_interval(successes: int, n: int, *, z: float = Z_95) -> tuple[float, 
     return lower, upper
 
 
-def _mean_std(values: Sequence[float]) -> tuple[float | None, float | None]:
+def mean_std(values: Sequence[float]) -> tuple[float | None, float | None]:
     if not values:
         return None, None
     # Sample std (n-1), as a real-robot table would report; a single value has std 0.
@@ -45,7 +45,7 @@ def cell_stats(rows: Sequence[Row]) -> dict[str, Any]:
     n = len(rows)
     k = sum(r["success"] == "True" for r in rows)
     errors = [float(r["angular_error_rad"]) for r in rows if r["angular_error_rad"]]
-    mean, std = _mean_std(errors)
+    mean, std = mean_std(errors)
     lo, hi = wilson_interval(k, n)
     failures = Counter(_reason_class(r["failure_reason"]) for r in rows if r["success"] != "True")
     return {"n": n, "successes": k, "success_rate": k / n if n else None, "wilson95": [lo, hi],

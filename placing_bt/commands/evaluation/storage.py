@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from placing_bt import shipped
-from placing_bt.commands.evaluation.preflight import _sha256
+from placing_bt.commands.evaluation.preflight import file_sha256
 from placing_bt.commands.evaluation.protocol import (
     TREE_FILES,
     CampaignError,
@@ -131,7 +131,7 @@ def order_rows(rows: Iterable[Row], plan: Sequence[TrialKey]) -> list[Row]:
 def check_manifest(path: Path, *, seed: int, weights: Mapping[str, Mapping[str, str]],
                    sensor: str = DEFAULT_SENSOR) -> dict[str, Any]:
     """What the rows in DIR were produced with must match what this run would use."""
-    trees = {shipped.shown(p): _sha256(p) for p in TREE_FILES}
+    trees = {shipped.shown(p): file_sha256(p) for p in TREE_FILES}
     manifest = {"seed": seed, "sensor": sensor, "trees": trees, "weights": dict(weights)}
     if not path.exists():
         return manifest

@@ -1,0 +1,65 @@
+"""The placing skill's tree files: its node palette, its shipped tree library, and loading.
+
+The engine (``py_trees_btcpp.trees.load_tree``) knows only the palette and include folders it
+is given. A placing tree may name every node of the skill and include the shipped library
+(``trees/``), so the skill loads through ``load_tree`` here, which adds both. ``tree_inputs``
+lists the files such a load reads, for the output checks before a command runs.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from placing_bt import shipped
+from py_trees_btcpp.nodes.control import CONTROL_NODES
+from py_trees_btcpp.registry import PALETTE
+from py_trees_btcpp.trees import LoadedTree, Loader
+from py_trees_btcpp.trees import load_tree as load_engine_tree
+
+SHIPPED_TREES = shipped.folder("trees")  # the project's own library
+
+
+def default_palette() -> dict[str, type]:
+    """Import the skill's behaviours and the standard nodes (their modules register
+    themselves) and return the palette.
+
+    An import error is not caught: a palette with a missing phase module must not load quietly.
+    """
+    importlib.import_module("placing_bt.behaviours")
+    importlib.import_module("py_trees_btcpp.nodes.control")
+    return PALETTE
+
+
+def load_tree(path: str | Path, *, palette: Mapping[str, type] | None = None,
+              search_path: Sequence[str | Path] = (), **options: Any) -> LoadedTree:
+    """``py_trees_btcpp.trees.load_tree`` with the skill's palette (default:
+    ``default_palette()``) and the shipped ``trees/`` folder as the first include folder after
+    the main file's own (then ``search_path``, ``--tree-path``). ``options`` are the engine's
+    (``overrides``, ``node_overrides``, ``tree_id``, ``enums``, ``override_origins``)."""
+    return load_engine_tree(path, palette=default_palette() if palette is None else palette,
+                            search_path=(SHIPPED_TREES, *search_path), **options)
+
+
+def tree_inputs(path: str | Path, *, search_path: Sequence[str | Path] = ()) -> list[Path]:
+    """The files loading ``path`` reads: the file, every file it includes (transitively, as
+    the loader resolves them) and every file a node's ``weights`` attribute names.
+
+    Nothing is built and problems are not reported (``load_tree`` reports them): this is the
+    list outputs are checked against before anything runs.
+    """
+    loader = Loader(dict(CONTROL_NODES), {}, {},
+                    search_path=[SHIPPED_TREES, *(Path(folder) for folder in search_path)])
+    main = Path(path)
+    loader.include_roots = (main.resolve().parent,
+                            *(Path(folder).resolve() for folder in loader.search_path))
+    loader.read(main, display=str(main), where=None, stack=())
+    files = [main, *(file for file in loader.documents if file != main.resolve())]
+    for document in loader.documents.values():
+        for element in document.root.iter():
+            named = element.get("weights") if isinstance(element.tag, str) else None
+            if named and not named.startswith("{") and named != "shipped":
+                files.append(Path(named))
+    return files
