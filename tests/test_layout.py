@@ -2,9 +2,11 @@
 
 The application commands live in ``placing_bt.commands``; nothing below them (the executive
 core, the protocol, ``sim_world``) imports them. No module of the executive core imports
-``sim_world`` or ``pybullet`` (not even inside a function), and no two modules of the project
-import each other. The commands that drive the simulator on purpose (the CLI, the benchmarks,
-the evaluation campaign) are the only ones allowed to name it.
+``sim_world`` or ``pybullet`` (not even inside a function), the module graph has no cycle,
+and no module imports another's ``_private`` name. The engine, ``py_trees_btcpp``, imports
+nothing but the standard library, py_trees and lxml. The commands that drive the simulator
+on purpose (the CLI, the benchmarks, the evaluation campaign) are the only ones allowed to
+name it.
 ``tests/test_kinematic_robot.py`` checks the same at run time, with both made unimportable.
 """
 
@@ -12,21 +14,20 @@ from __future__ import annotations
 
 import ast
 import re
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMANDS = ("placing_bt.commands",)
 SIMULATOR = ("sim_world", "pybullet", "pybullet_data", "pybullet_utils")
-# Cycles that exist and are waiting for their owner to split them (each one named here is a
-# debt, not a licence: the test fails on any other).
-KNOWN_CYCLES = {
-    ("placing_bt.estimation.dataset", "placing_bt.estimation.shards"),  # read_sharded (lazy)
-}
+PROJECT = ("placing_bt", "py_trees_btcpp", "sim_world", "placing_ros2")
+ENGINE = "py_trees_btcpp"
+ENGINE_MAY_IMPORT = {"py_trees", "lxml", ENGINE}
 
 
-def _modules() -> dict[str, Path]:
+def _modules(packages: tuple[str, ...] = ("placing_bt", "sim_world")) -> dict[str, Path]:
     found = {}
-    for package in ("placing_bt", "sim_world"):
+    for package in packages:
         for path in (ROOT / package).rglob("*.py"):
             name = ".".join(path.relative_to(ROOT).with_suffix("").parts)
             found[name.removesuffix(".__init__")] = path
@@ -79,12 +80,149 @@ def test_every_command_module_lives_in_the_commands_package() -> None:
     assert stray == []
 
 
-def test_no_two_modules_import_each_other() -> None:
-    modules = _modules()
-    edges = {m: {n for n in _imports(p) if n in modules and n != m} for m, p in modules.items()}
-    mutual = sorted({tuple(sorted((a, b))) for a in edges for b in edges[a]
-                     if a in edges[b] and not (a.startswith(b + ".") or b.startswith(a + "."))})
-    assert [pair for pair in mutual if pair not in KNOWN_CYCLES] == []
+# ------------------------------------------------------------------------ the import graph
+def _resolve(module: str, path: Path, node: ast.ImportFrom) -> str:
+    """The absolute module an ``ImportFrom`` names (relative imports resolved)."""
+    if not node.level:
+        return node.module or ""
+    package = module.split(".") if path.name == "__init__.py" else module.split(".")[:-1]
+    base = package[:len(package) - (node.level - 1)]
+    return ".".join([*base, *([node.module] if node.module else [])])
+
+
+def _known(name: str, modules: dict[str, Path]) -> str | None:
+    """The project module ``name`` is or lies in (the longest known prefix)."""
+    while name and name not in modules:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def _edges(module: str, path: Path, modules: dict[str, Path]) -> set[str]:
+    """The project modules ``module`` imports: every import statement anywhere in the file
+    (in functions, under TYPE_CHECKING), ``from pkg import mod`` as ``pkg.mod``, and the
+    constant argument of ``importlib.import_module``."""
+    named: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            named.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = _resolve(module, path, node)
+            for alias in node.names:
+                full = f"{base}.{alias.name}"
+                named.add(full if full in modules else base)
+        elif (isinstance(node, ast.Call) and ast.unparse(node.func).endswith("import_module")
+              and node.args and isinstance(node.args[0], ast.Constant)):
+            named.add(str(node.args[0].value))
+    return {known for name in named if (known := _known(name, modules)) not in (None, module)}
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_the_cycle_finder_finds_a_cycle() -> None:
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_the_module_graph_has_no_cycle() -> None:
+    """Counting package <-> submodule imports and ``import_module("...")`` literals."""
+    modules = _modules(PROJECT)
+    graph = {module: _edges(module, path, modules) for module, path in modules.items()}
+    assert graph["placing_bt.tree_files"] >= {"placing_bt.behaviours"}  # import_module
+    assert _cycles(graph) == []
+
+
+def test_the_engine_imports_only_the_standard_library_py_trees_and_lxml() -> None:
+    offenders = {}
+    for module, path in _modules((ENGINE,)).items():
+        outside = sorted(name for name in _imports(path)
+                         if name.split(".")[0] not in ENGINE_MAY_IMPORT | sys.stdlib_module_names)
+        if outside:
+            offenders[module] = outside
+    assert offenders == {}
+
+
+def _private_imports(module: str, path: Path, modules: dict[str, Path]) -> list[str]:
+    """``from other import _name`` and ``other._name`` (``other`` bound by an import) where
+    ``other`` is another project module."""
+    found = []
+    bound: dict[str, str] = {}  # local name -> the project module it is bound to
+    tree = ast.parse(path.read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name in modules:
+                    bound[alias.asname or alias.name.split(".")[0]] = (
+                        alias.name if alias.asname else alias.name.split(".")[0])
+        elif isinstance(node, ast.ImportFrom):
+            base = _resolve(module, path, node)
+            for alias in node.names:
+                full = f"{base}.{alias.name}"
+                if full in modules:
+                    bound[alias.asname or alias.name] = full
+                elif (_is_private(alias.name) and _known(base, modules) not in (None, module)):
+                    found.append(f"{module}:{node.lineno} imports {base}.{alias.name}")
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and _is_private(node.attr):
+            chain, value = [], node.value
+            while isinstance(value, ast.Attribute):
+                chain.append(value.attr)
+                value = value.value
+            if isinstance(value, ast.Name) and value.id in bound:
+                owner = ".".join([bound[value.id], *reversed(chain)])
+                if owner in modules and owner != module:
+                    found.append(f"{module}:{node.lineno} uses {owner}.{node.attr}")
+    return found
+
+
+def _is_private(name: str) -> bool:
+    return name.startswith("_") and not name.startswith("__")
+
+
+def test_the_private_import_finder_finds_both_kinds(tmp_path: Path) -> None:
+    path = tmp_path / "m.py"
+    path.write_text("import pkg.other as o\nfrom pkg.other import _hidden\nx = o._secret\n")
+    modules = {"pkg": tmp_path, "pkg.other": tmp_path, "pkg.m": path}
+    assert _private_imports("pkg.m", path, modules) == [
+        "pkg.m:2 imports pkg.other._hidden", "pkg.m:3 uses pkg.other._secret"]
+
+
+def test_no_module_imports_a_private_name_of_another() -> None:
+    modules = _modules(PROJECT)
+    found = [hit for module, path in modules.items()
+             for hit in _private_imports(module, path, modules)]
+    assert found == []
 
 
 # --------------------------------------------------------------------------- the README's table

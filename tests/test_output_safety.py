@@ -27,7 +27,8 @@ from placing_bt import output_files
 from placing_bt.commands.cli import main
 from placing_bt.commands.evaluation.storage import write_rows
 from placing_bt.estimation.dataset import write_dataset
-from placing_bt.executors import check_executor_options, default_workers
+from placing_bt.executors import default_workers
+from placing_bt.executors.options import check_executor_options
 from placing_bt.output_files import NoSpaceError, partial_path, write_atomically
 
 REPO = Path(__file__).resolve().parents[1]

@@ -40,11 +40,9 @@ from placing_bt.executors import (
     Retried,
     Task,
     WorkerSetup,
-    add_executor_options,
-    check_executor_options,
     default_workers,
-    make_executor,
 )
+from placing_bt.executors.options import add_executor_options, check_executor_options, make_executor
 from py_trees_btcpp.ports import Range
 from sim_world.objects import ObjectSpec
 from sim_world.sensor_profiles import DEFAULT_PROFILE, PROFILES, sensor_profile
@@ -266,12 +264,8 @@ def collect_shards(plan: CollectionPlan, *, out: Path, shard_size: int, meta: di
     A re-run of the same plan skips the complete shards (an interrupted collection resumes);
     returns the number of shards written now.
     """
-    from placing_bt.estimation.shards import (
-        prepare_shards,
-        shard_dir,
-        shard_ranges,
-        write_shard,
-    )
+    from placing_bt.estimation.dataset import shard_dir
+    from placing_bt.estimation.shards import prepare_shards, shard_ranges, write_shard
 
     tally = tally if tally is not None else CollectTally()
     total = len(plan.jobs())
@@ -392,8 +386,13 @@ DYNAMICS_DEFAULTS = {"mass_scale": 1.0, "friction_scale": 1.0, "com_shift_m": 0.
 def _cmd_collect(args: argparse.Namespace) -> int:
     import sys
 
-    from placing_bt.estimation.dataset import META_FILE, SAMPLES_FILE, DatasetError, write_dataset
-    from placing_bt.estimation.shards import SHARDS_FILE
+    from placing_bt.estimation.dataset import (
+        META_FILE,
+        SAMPLES_FILE,
+        SHARDS_FILE,
+        DatasetError,
+        write_dataset,
+    )
 
     objects = tuple(name.strip() for name in args.objects.split(",") if name.strip())
     try:

@@ -279,9 +279,7 @@ def _read_arrays(samples_path: Path) -> dict[str, np.ndarray]:
 def read_dataset(directory: str | Path) -> Dataset:
     """Read and validate a v1 dataset directory (or a sharded one, as one dataset)."""
     directory = Path(directory)
-    if not (directory / META_FILE).exists() and (directory / "shards.json").is_file():
-        from placing_bt.estimation.shards import read_sharded
-
+    if not (directory / META_FILE).exists() and (directory / SHARDS_FILE).is_file():
         return read_sharded(directory)
     meta_path = directory / META_FILE
     meta = _read_meta(meta_path)
@@ -341,3 +339,54 @@ def dataset_meta_for_write(dataset: Dataset) -> dict[str, Any]:
     """``dataset.meta`` without the computed keys, ready for ``write_dataset``."""
     computed = {"format", "version", "count", "objects", "conventions", "fields"}
     return {k: v for k, v in dataset.meta.items() if k not in computed}
+
+
+# --- sharded datasets (read; placing_bt.estimation.shards writes them) ----------------------
+SHARDS_FORMAT = "placing_bt.shards"
+SHARDS_VERSION = 1
+SHARDS_FILE = "shards.json"
+
+
+def shard_dir(folder: Path, index: int) -> Path:
+    return folder / f"shard-{index:05d}"
+
+
+def read_manifest(path: Path) -> dict[str, Any]:
+    """The checked manifest (``shards.json``) of a sharded dataset."""
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise DatasetError(f"{path}: not a readable JSON manifest: {error}") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != SHARDS_FORMAT:
+        raise DatasetError(f"{path}: format is not {SHARDS_FORMAT!r}")
+    if manifest.get("version") != SHARDS_VERSION:
+        raise DatasetError(f"{path}: version {manifest.get('version')!r} is not supported "
+                           f"(this code reads version {SHARDS_VERSION})")
+    shards = manifest.get("shards")
+    if not isinstance(shards, int) or isinstance(shards, bool) or shards < 1:
+        raise DatasetError(f"{path}: 'shards' must be a positive integer, got {shards!r}")
+    return manifest
+
+
+def read_sharded(folder: str | Path) -> Dataset:
+    """Every shard of ``folder``, in index order, as one dataset."""
+    folder = Path(folder)
+    manifest = read_manifest(folder / SHARDS_FILE)
+    missing = [i for i in range(manifest["shards"])
+               if not (shard_dir(folder, i) / META_FILE).exists()]
+    if missing:
+        raise DatasetError(f"{folder}: {len(missing)} of {manifest['shards']} shards are not "
+                           f"complete (first: {shard_dir(folder, missing[0]).name}); run the "
+                           f"same `placing-bt collect` command again to finish them")
+    merged = merge_datasets([read_dataset(shard_dir(folder, i))
+                             for i in range(manifest["shards"])],
+                            created_by=str(manifest.get("created_by", "sharded collection")))
+    lost = [entry for source in range(manifest["shards"])
+            for entry in _shard_meta(folder, source).get("lost", [])]
+    meta = {**merged.meta, "seed": manifest.get("seed"), "shards": manifest["shards"],
+            "lost": lost}
+    return Dataset(samples=merged.samples, meta=meta, path=folder)
+
+
+def _shard_meta(folder: Path, index: int) -> dict[str, Any]:
+    return json.loads((shard_dir(folder, index) / META_FILE).read_text(encoding="utf-8"))

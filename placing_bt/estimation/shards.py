@@ -11,8 +11,9 @@ Shard i holds the samples of plan positions ``[i*K, min((i+1)*K, count))`` in pl
 so reading the shards in index order gives exactly the samples, in exactly the order, of an
 unsharded collection of the same plan, whatever executor or worker finished them. A shard is
 complete when its ``dataset.json`` exists (``write_dataset`` writes it last); a re-run skips
-complete shards. ``read_sharded`` (and so ``read_dataset``, ``train --data``, ``score
---data``) refuses a folder with a missing shard and says how to finish it.
+complete shards. Reading them back is ``placing_bt.estimation.dataset``'s (``read_sharded``, and so
+``read_dataset``, ``train --data``, ``score --data``): it refuses a folder with a missing shard
+and says how to finish it. This module writes them.
 """
 
 from __future__ import annotations
@@ -24,20 +25,14 @@ from typing import Any
 
 from placing_bt.estimation.dataset import (
     META_FILE,
-    Dataset,
+    SHARDS_FILE,
+    SHARDS_FORMAT,
+    SHARDS_VERSION,
     DatasetError,
-    merge_datasets,
-    read_dataset,
+    read_manifest,
+    shard_dir,
     write_dataset,
 )
-
-SHARDS_FORMAT = "placing_bt.shards"
-SHARDS_VERSION = 1
-SHARDS_FILE = "shards.json"
-
-
-def shard_dir(folder: Path, index: int) -> Path:
-    return folder / f"shard-{index:05d}"
 
 
 def shard_ranges(count: int, shard_size: int) -> list[tuple[int, int]]:
@@ -58,7 +53,7 @@ def prepare_shards(folder: Path, *, plan: Mapping[str, Any], shard_size: int, co
                 "plan": dict(plan), **dict(meta)}
     path = folder / SHARDS_FILE
     if path.exists():
-        old = _read_manifest(path)
+        old = read_manifest(path)
         for key in ("shard_size", "count", "plan"):
             if old.get(key) != json.loads(json.dumps(manifest[key])):
                 raise DatasetError(f"{path}: this folder holds a collection with another "
@@ -73,43 +68,3 @@ def prepare_shards(folder: Path, *, plan: Mapping[str, Any], shard_size: int, co
 def write_shard(directory: Path, samples: Mapping[str, Any], meta: Mapping[str, Any]) -> Path:
     """One shard: a v1 dataset (a torn earlier attempt, without dataset.json, is replaced)."""
     return write_dataset(directory, samples, meta, overwrite=True)
-
-
-def _read_manifest(path: Path) -> dict[str, Any]:
-    try:
-        manifest = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise DatasetError(f"{path}: not a readable JSON manifest: {error}") from None
-    if not isinstance(manifest, dict) or manifest.get("format") != SHARDS_FORMAT:
-        raise DatasetError(f"{path}: format is not {SHARDS_FORMAT!r}")
-    if manifest.get("version") != SHARDS_VERSION:
-        raise DatasetError(f"{path}: version {manifest.get('version')!r} is not supported "
-                           f"(this code reads version {SHARDS_VERSION})")
-    shards = manifest.get("shards")
-    if not isinstance(shards, int) or isinstance(shards, bool) or shards < 1:
-        raise DatasetError(f"{path}: 'shards' must be a positive integer, got {shards!r}")
-    return manifest
-
-
-def read_sharded(folder: str | Path) -> Dataset:
-    """Every shard of ``folder``, in index order, as one dataset."""
-    folder = Path(folder)
-    manifest = _read_manifest(folder / SHARDS_FILE)
-    missing = [i for i in range(manifest["shards"])
-               if not (shard_dir(folder, i) / META_FILE).exists()]
-    if missing:
-        raise DatasetError(f"{folder}: {len(missing)} of {manifest['shards']} shards are not "
-                           f"complete (first: {shard_dir(folder, missing[0]).name}); run the "
-                           f"same `placing-bt collect` command again to finish them")
-    merged = merge_datasets([read_dataset(shard_dir(folder, i))
-                             for i in range(manifest["shards"])],
-                            created_by=str(manifest.get("created_by", "sharded collection")))
-    lost = [entry for source in range(manifest["shards"])
-            for entry in _shard_meta(folder, source).get("lost", [])]
-    meta = {**merged.meta, "seed": manifest.get("seed"), "shards": manifest["shards"],
-            "lost": lost}
-    return Dataset(samples=merged.samples, meta=meta, path=folder)
-
-
-def _shard_meta(folder: Path, index: int) -> dict[str, Any]:
-    return json.loads((shard_dir(folder, index) / META_FILE).read_text(encoding="utf-8"))

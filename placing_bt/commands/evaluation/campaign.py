@@ -28,7 +28,8 @@ from placing_bt.commands.evaluation.storage import (
     read_rows,
     write_rows,
 )
-from placing_bt.executors import Executor, WorkerSetup, default_workers, make_executor
+from placing_bt.executors import Executor, WorkerSetup, default_workers
+from placing_bt.executors.options import make_executor
 from placing_bt.output_files import IsASymlink, open_lock, write_atomically
 
 LOCK_FILE = "campaign.lock"

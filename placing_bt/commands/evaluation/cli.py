@@ -21,12 +21,8 @@ from placing_bt.commands.evaluation.protocol import (
     format_deg,
 )
 from placing_bt.estimation import DEFAULT_SENSOR
-from placing_bt.executors import (
-    WORKERS_RANGE,
-    ExecutorError,
-    add_executor_options,
-    check_executor_options,
-)
+from placing_bt.executors import WORKERS_RANGE, ExecutorError
+from placing_bt.executors.options import add_executor_options, check_executor_options
 from placing_bt.output_files import NoSpaceError
 from py_trees_btcpp.ports import Range
 
@@ -118,7 +114,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _campaign_doc() -> str | None:
-    """The package's docstring (the protocol and the files written) is the command's help."""
-    import placing_bt.commands.evaluation
+    """The package's docstring (the protocol and the files written) is the command's help.
 
-    return placing_bt.commands.evaluation.__doc__
+    Read from ``sys.modules``, not imported: the package is initialised before this module."""
+    return sys.modules[__name__.rpartition(".")[0]].__doc__
