@@ -231,3 +231,17 @@ def test_a_merge_of_parts_with_and_without_mass_variation_says_mixed(tmp_path: P
     assert meta["mass_scale"] == "mixed: 1.0, 2.0"
     assert meta["com_shift_m"] == "mixed: 0.0, 0.02"
     assert "friction_scale" not in meta  # neither part varied it
+
+
+@pytest.mark.parametrize(("header", "message"), [
+    ({"format": "placing_bt.dataset", "version": 1},
+     "format is 'placing_bt.dataset', expected 'placing_bt.shards'"),
+    ({"format": "placing_bt.shards", "version": 7},
+     r"version 7 is not supported \(this code reads version 1\)"),
+])
+def test_a_shards_manifest_of_another_format_or_version_is_refused(tmp_path: Path,
+                                                                   header: dict,
+                                                                   message: str) -> None:
+    (tmp_path / "shards.json").write_text(json.dumps({**header, "shards": 1}))
+    with pytest.raises(DatasetError, match=message):
+        read_dataset(tmp_path)

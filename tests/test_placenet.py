@@ -14,8 +14,8 @@ from placing_bt.estimation import EstimatorError, make_estimator
 from placing_bt.estimation.classical import render_band
 from placing_bt.estimation.dataset import Dataset, read_dataset, write_dataset
 from placing_bt.estimation.placenet import (
-    FORMAT_TAG,
     MODALITIES,
+    PLACENET_FORMAT,
     PlaceNet,
     PlaceNetEstimator,
     load_placenet,
@@ -158,7 +158,7 @@ class Arbitrary:
 
 def _payload(**changes: object) -> dict:
     model = PlaceNet(modality="tactile")
-    payload = {"format": FORMAT_TAG, "version": 1, "modality": "tactile",
+    payload = {"format": PLACENET_FORMAT.tag, "version": 1, "modality": "tactile",
                "state_dict": model.state_dict(), "wrench_scale": [1.0] * 6, "card": {}}
     payload.update(changes)
     return payload

@@ -45,10 +45,10 @@ from typing import Any
 
 import numpy as np
 
+from placing_bt.file_headers import VersionedFormat
 from placing_bt.output_files import partial_path
 
-FORMAT_TAG = "placing_bt.dataset"
-FORMAT_VERSION = 1
+DATASET_FORMAT = VersionedFormat("placing_bt.dataset", 1)
 META_FILE = "dataset.json"
 SAMPLES_FILE = "samples.npz"
 CONVENTIONS = "docs/CONVENTIONS.md"
@@ -168,7 +168,7 @@ def _check_samples(where: str, samples: Mapping[str, Any], count: int | None
     unknown = sorted(set(samples) - set(FIELDS))
     if unknown:
         raise DatasetError(f"{where}: unknown field(s) {', '.join(unknown)} (format v"
-                           f"{FORMAT_VERSION} has exactly: {', '.join(FIELDS)})")
+                           f"{DATASET_FORMAT.version} has exactly: {', '.join(FIELDS)})")
     first = np.asarray(samples["tactile"])
     n = count if count is not None else (int(first.shape[0]) if first.ndim else 0)
     checked = {name: _check_field(where, name, samples[name], n) for name in FIELDS}
@@ -220,7 +220,7 @@ def write_dataset(directory: str | Path, samples: Mapping[str, np.ndarray],
     if (directory / META_FILE).exists() and not overwrite:
         raise DatasetError(f"{directory / META_FILE} already exists (pass overwrite=True)")
     header = {
-        "format": FORMAT_TAG, "version": FORMAT_VERSION, "count": len(checked["tactile"]),
+        **DATASET_FORMAT.header(), "count": len(checked["tactile"]),
         "objects": sorted({str(o) for o in checked["object"]}),
         "seed": meta["seed"], "created_by": str(meta["created_by"]), "conventions": CONVENTIONS,
         "fields": _fields_json(),
@@ -251,12 +251,9 @@ def _read_meta(meta_path: Path) -> dict[str, Any]:
         raise DatasetError(f"{meta_path}: not valid JSON: {exc}") from exc
     if not isinstance(meta, dict):
         raise DatasetError(f"{meta_path}: top level must be a JSON object")
-    if meta.get("format") != FORMAT_TAG:
-        raise DatasetError(f"{meta_path}: format is {meta.get('format')!r}, expected "
-                           f"{FORMAT_TAG!r}")
-    if meta.get("version") != FORMAT_VERSION:
-        raise DatasetError(f"{meta_path}: version {meta.get('version')!r} is not supported "
-                           f"(this code reads version {FORMAT_VERSION})")
+    wrong_header = DATASET_FORMAT.problem(meta)
+    if wrong_header:
+        raise DatasetError(f"{meta_path}: {wrong_header}")
     count = meta.get("count")
     if not isinstance(count, int) or isinstance(count, bool) or count < 1:
         raise DatasetError(f"{meta_path}: 'count' must be a positive integer, got {count!r}")
@@ -306,7 +303,7 @@ def merge_datasets(datasets: Sequence[Dataset], *, created_by: str = "merge_data
                 "seed": d.meta.get("seed"), "created_by": d.meta.get("created_by")}
                for d in datasets]
     meta = {**_shared_settings(datasets),
-            "format": FORMAT_TAG, "version": FORMAT_VERSION, "count": len(samples["tactile"]),
+            **DATASET_FORMAT.header(), "count": len(samples["tactile"]),
             "objects": sorted({str(o) for o in samples["object"]}), "seed": None,
             "created_by": created_by, "conventions": CONVENTIONS, "fields": _fields_json(),
             "sources": sources}
@@ -342,8 +339,7 @@ def dataset_meta_for_write(dataset: Dataset) -> dict[str, Any]:
 
 
 # --- sharded datasets (read; placing_bt.estimation.shards writes them) ----------------------
-SHARDS_FORMAT = "placing_bt.shards"
-SHARDS_VERSION = 1
+SHARDS_FORMAT = VersionedFormat("placing_bt.shards", 1)
 SHARDS_FILE = "shards.json"
 
 
@@ -357,11 +353,11 @@ def read_manifest(path: Path) -> dict[str, Any]:
         manifest = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError, UnicodeDecodeError) as error:
         raise DatasetError(f"{path}: not a readable JSON manifest: {error}") from None
-    if not isinstance(manifest, dict) or manifest.get("format") != SHARDS_FORMAT:
-        raise DatasetError(f"{path}: format is not {SHARDS_FORMAT!r}")
-    if manifest.get("version") != SHARDS_VERSION:
-        raise DatasetError(f"{path}: version {manifest.get('version')!r} is not supported "
-                           f"(this code reads version {SHARDS_VERSION})")
+    if not isinstance(manifest, dict):
+        raise DatasetError(f"{path}: top level must be a JSON object")
+    wrong_header = SHARDS_FORMAT.problem(manifest)
+    if wrong_header:
+        raise DatasetError(f"{path}: {wrong_header}")
     shards = manifest.get("shards")
     if not isinstance(shards, int) or isinstance(shards, bool) or shards < 1:
         raise DatasetError(f"{path}: 'shards' must be a positive integer, got {shards!r}")

@@ -39,11 +39,11 @@ from placing_bt.estimation.rotations import (
     rot6d_to_matrix,
     rot6d_to_matrix_np,
 )
+from placing_bt.file_headers import VersionedFormat
 from placing_bt.output_files import partial_path
 
 MODALITIES: tuple[str, ...] = ("tactile", "tactile-ft", "ft")
-FORMAT_TAG = "placing_bt.placenet"
-FORMAT_VERSION = 1
+PLACENET_FORMAT = VersionedFormat("placing_bt.placenet", 1, tag_label="format tag")
 HIDDEN = 128
 DROPOUT = 0.2
 CONV_FEATURES = 32 * 3 * 3  # 16x16 -> 7x7 -> 3x3 with 3x3 kernels, stride 2, no padding
@@ -155,8 +155,7 @@ def save_placenet(path: str | Path, model: PlaceNet, *, card: Mapping[str, Any])
     except (TypeError, ValueError) as exc:
         raise EstimatorError(f"model card for {path} is not JSON-serialisable: {exc}") from exc
     payload = {
-        "format": FORMAT_TAG,
-        "version": FORMAT_VERSION,
+        **PLACENET_FORMAT.header(),
         "modality": model.modality,
         "state_dict": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
         "wrench_scale": [float(x) for x in model.wrench_scale.tolist()],
@@ -222,17 +221,14 @@ def _load_payload(path: Path) -> dict[str, Any]:
     if not isinstance(payload, dict):
         raise EstimatorError(f"PlaceNet weights {path}: top level is a "
                              f"{type(payload).__name__}, expected a dict with format "
-                             f"{FORMAT_TAG!r}")
+                             f"{PLACENET_FORMAT.tag!r}")
     return payload
 
 
 def _check_header(path: Path, payload: dict[str, Any], expected_modality: str | None) -> str:
-    if payload.get("format") != FORMAT_TAG:
-        raise EstimatorError(f"PlaceNet weights {path}: format tag is "
-                             f"{payload.get('format')!r}, expected {FORMAT_TAG!r}")
-    if payload.get("version") != FORMAT_VERSION:
-        raise EstimatorError(f"PlaceNet weights {path}: version {payload.get('version')!r} is "
-                             f"not supported (this code reads version {FORMAT_VERSION})")
+    wrong_header = PLACENET_FORMAT.problem(payload)
+    if wrong_header:
+        raise EstimatorError(f"PlaceNet weights {path}: {wrong_header}")
     modality = payload.get("modality")
     if modality not in MODALITIES:
         raise EstimatorError(f"PlaceNet weights {path}: modality {modality!r} is not one of "

@@ -27,7 +27,6 @@ from placing_bt.estimation.dataset import (
     META_FILE,
     SHARDS_FILE,
     SHARDS_FORMAT,
-    SHARDS_VERSION,
     DatasetError,
     read_manifest,
     shard_dir,
@@ -48,7 +47,7 @@ def prepare_shards(folder: Path, *, plan: Mapping[str, Any], shard_size: int, co
     folder = Path(folder)
     if (folder / META_FILE).exists():
         raise DatasetError(f"{folder} holds an unsharded dataset ({META_FILE}); use a new --out")
-    manifest = {"format": SHARDS_FORMAT, "version": SHARDS_VERSION, "shard_size": shard_size,
+    manifest = {**SHARDS_FORMAT.header(), "shard_size": shard_size,
                 "shards": len(shard_ranges(count, shard_size)), "count": count,
                 "plan": dict(plan), **dict(meta)}
     path = folder / SHARDS_FILE
