@@ -41,8 +41,7 @@ def ports_of(cls: type) -> tuple[Port, ...]:
 
 # --- text listing ---------------------------------------------------------------------------
 def describe_palette(palette: Mapping[str, type]) -> str:
-    """A plain-text listing: each node, its category, summary and ports (what
-    `placing-bt nodes` prints)."""
+    """A plain-text listing: each node, its category, summary and ports."""
     blocks = [_describe_node(tag, cls) for tag, cls in sorted(palette.items(), key=_sort_key)]
     return "\n\n".join(blocks) + "\n"
 

@@ -27,6 +27,7 @@ from py_trees_btcpp.nodes.actions import (
     UnsetBlackboard,
     WasEntryUpdated,
 )
+from py_trees_btcpp.nodes.base import Clock
 from py_trees_btcpp.nodes.composites import (
     AsyncFallback,
     AsyncSequence,
@@ -49,7 +50,6 @@ from py_trees_btcpp.nodes.composites import (
 from py_trees_btcpp.nodes.control_base import (
     CONTROL_NODES,
     SKIPPED,
-    Clock,
     ControlComposite,
     ControlDecorator,
     TickGenerator,
