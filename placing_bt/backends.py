@@ -33,6 +33,9 @@ from placing_bt.scene import Scene
 
 GROUP = "placing_bt.robots"
 DEFAULT = "sim"
+# The simulated sensor-and-grasp profile a trial runs with unless told otherwise, and the one
+# the shipped weights in models/ were trained on (the profiles: sim_world/sensor_profiles.py).
+DEFAULT_SENSOR_PROFILE = "realistic"
 
 
 @dataclass

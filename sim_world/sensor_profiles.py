@@ -16,9 +16,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from placing_bt.backends import DEFAULT_SENSOR_PROFILE
 from sim_world.myrmex import MyrmexConfig
 
-DEFAULT_PROFILE = "realistic"
+DEFAULT_PROFILE = DEFAULT_SENSOR_PROFILE  # declared once, in placing_bt.backends
 
 
 @dataclass(frozen=True)

@@ -24,8 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from placing_bt.backends import DEFAULT_SENSOR_PROFILE
 from sim_world.myrmex import COLS, ROWS
-from sim_world.sensor_profiles import PROFILES
+from sim_world.sensor_profiles import PROFILES, UnknownProfile, sensor_profile
 from sim_world.world import HandoverError, HandoverSpec, SimWorld
 
 # Real ranges read off the authors' plots (docs/SENSOR_MODEL.md): (low, high).
@@ -204,7 +205,7 @@ def render(stats: dict[str, float], *, sensor: str, grasps_per_object: int) -> s
 def add_subcommand(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("calibrate", help="simulated pad image statistics beside the "
                                               "real Myrmex's (docs/SENSOR_MODEL.md)")
-    parser.add_argument("--sensor", default="realistic",
+    parser.add_argument("--sensor", default=DEFAULT_SENSOR_PROFILE,
                         help=f"sensor profile: {', '.join(PROFILES)}")
     parser.add_argument("--grasps", type=int, default=20, help="grasps per training object")
     parser.add_argument("--seed", type=int, default=0)
@@ -214,9 +215,10 @@ def add_subcommand(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
-    if args.sensor not in PROFILES:
-        print(f"placing-bt calibrate: unknown sensor profile '{args.sensor}'; allowed: "
-              f"{', '.join(PROFILES)}", file=sys.stderr)
+    try:
+        sensor_profile(args.sensor)
+    except UnknownProfile as error:
+        print(f"placing-bt calibrate: {error}", file=sys.stderr)
         return 2
     if args.grasps < 1:
         print("placing-bt calibrate: --grasps must be >= 1", file=sys.stderr)

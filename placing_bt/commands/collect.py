@@ -32,6 +32,7 @@ import numpy as np
 from tqdm import tqdm
 
 from placing_bt import inputs
+from placing_bt.backends import DEFAULT_SENSOR_PROFILE
 from placing_bt.executors import (
     WORKERS_RANGE,
     Abandoned,
@@ -45,7 +46,7 @@ from placing_bt.executors import (
 from placing_bt.executors.options import add_executor_options, check_executor_options, make_executor
 from py_trees_btcpp.ports import Range
 from sim_world.objects import ObjectSpec
-from sim_world.sensor_profiles import DEFAULT_PROFILE, PROFILES, sensor_profile
+from sim_world.sensor_profiles import PROFILES, UnknownProfile, sensor_profile
 from sim_world.tiago import FINGER_TRAVEL
 from sim_world.world import HandoverError, HandoverSpec, SimWorld, load_placing_poses
 
@@ -61,7 +62,7 @@ class CollectionPlan:
     offset_range: float = 0.04  # m, uniform around the object's default offset
     posture_noise: float = 0.05  # rad, uniform perturbation of each arm joint
     settle: float = 0.3  # s after the handover
-    sensor: str = DEFAULT_PROFILE  # sensor-and-grasp profile
+    sensor: str = DEFAULT_SENSOR_PROFILE  # sensor-and-grasp profile
     size_scale: float = 1.0  # >= 1: each dimension times a log-uniform factor in [1/s, s]
     mass_scale: float = 1.0  # >= 1: the mass times a log-uniform factor in [1/s, s]
     friction_scale: float = 1.0  # >= 1: the friction times a log-uniform factor in [1/s, s]
@@ -323,9 +324,9 @@ def add_subcommand(sub: argparse._SubParsersAction) -> None:
                         default=0.0, metavar="D",
                         help="move each object's centre of mass along its z by a uniform "
                              "shift in [-D, D] m per sample; 0: as catalogued (default)")
-    parser.add_argument("--sensor", default=DEFAULT_PROFILE,
+    parser.add_argument("--sensor", default=DEFAULT_SENSOR_PROFILE,
                         help=f"sensor-and-grasp profile: {', '.join(PROFILES)} "
-                             f"(default {DEFAULT_PROFILE})")
+                             f"(default {DEFAULT_SENSOR_PROFILE})")
     parser.add_argument("--workers", type=inputs.ranged(int, WORKERS_RANGE), default=None,
                         help="parallel workers (default: 1 with the pool; all cores with a "
                              "local Ray; every CPU of the cluster with --address)")
@@ -361,9 +362,10 @@ def _check_args(args: argparse.Namespace, objects: Sequence[str]) -> None:
         if args.size_scale != 1.0 and spec.shape not in ("box", "cylinder"):
             raise ValueError(f"--size-scale varies boxes and cylinders; '{name}' is a "
                              f"{spec.shape}")
-    if args.sensor not in PROFILES:
-        raise ValueError(f"unknown sensor profile '{args.sensor}'; allowed: "
-                         f"{', '.join(PROFILES)}")
+    try:
+        sensor_profile(args.sensor)
+    except UnknownProfile as error:
+        raise ValueError(str(error)) from None
     if args.samples_per_object < 1:
         raise ValueError("--samples-per-object must be >= 1")
     if args.shard_size is not None and args.shard_size < 1:

@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from placing_bt import shipped
+from placing_bt.backends import DEFAULT_SENSOR_PROFILE
 from placing_bt.estimation.interface import (
     Estimate,
     Estimator,
@@ -39,16 +40,13 @@ def _check_method(method: str) -> str:
                          f"known methods: {', '.join(METHODS)}")
 
 
-DEFAULT_SENSOR = "realistic"  # the simulated pads the weights in models/ were trained on
-
-
-def default_weights(method: str, *, sensor: str = DEFAULT_SENSOR) -> Path:
+def default_weights(method: str, *, sensor: str = DEFAULT_SENSOR_PROFILE) -> Path:
     """Where a placenet-* method's weights live by default: the shipped
     models/placenet-<modality>.pt for the default sensor profile,
     models/<sensor>/placenet-<modality>.pt otherwise."""
     if not _check_method(method).startswith(_PLACENET_PREFIX):
         raise EstimatorError(f"method {method!r} has no weights (only placenet-* methods do)")
-    if sensor == DEFAULT_SENSOR:
+    if sensor == DEFAULT_SENSOR_PROFILE:
         return MODELS_DIR / f"{method}.pt"
     if not sensor.replace("-", "").replace("_", "").isalnum():
         raise EstimatorError(f"sensor profile {sensor!r} is not a plain name")

@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from placing_bt import inputs
+from placing_bt.backends import DEFAULT_SENSOR_PROFILE
 from placing_bt.commands.evaluation.campaign import OUTPUT_NAMES, run_campaign
 from placing_bt.commands.evaluation.protocol import (
     DEFAULT_ARM_POSES,
@@ -20,7 +21,6 @@ from placing_bt.commands.evaluation.protocol import (
     CampaignError,
     format_deg,
 )
-from placing_bt.estimation import DEFAULT_SENSOR
 from placing_bt.executors import WORKERS_RANGE, ExecutorError
 from placing_bt.executors.options import add_executor_options, check_executor_options
 from placing_bt.output_files import NoSpaceError
@@ -58,7 +58,7 @@ def add_subcommand(sub: argparse._SubParsersAction) -> None:
                              "CPU of the cluster)")
     add_executor_options(parser)
     parser.add_argument("--seed", type=inputs.seed, default=0, help="campaign seed (default 0)")
-    parser.add_argument("--sensor", default=DEFAULT_SENSOR, metavar="PROFILE",
+    parser.add_argument("--sensor", default=DEFAULT_SENSOR_PROFILE, metavar="PROFILE",
                         help="simulated sensor-and-grasp profile: realistic (default) or ideal")
     parser.add_argument("--max-trials", type=inputs.ranged(int, Range(0, 10**6)), default=None,
                         metavar="N",

@@ -6,8 +6,8 @@ import hashlib
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
+from placing_bt.backends import DEFAULT_SENSOR_PROFILE
 from placing_bt.commands.evaluation.protocol import CampaignConfig, CampaignError, Cell, format_deg
-from placing_bt.estimation import DEFAULT_SENSOR
 
 
 def preflight(config: CampaignConfig, cells: Sequence[Cell]) -> dict[str, dict[str, str]]:
@@ -42,16 +42,17 @@ def preflight(config: CampaignConfig, cells: Sequence[Cell]) -> dict[str, dict[s
         raise CampaignError(f"--in-hand-angles: repeated angle in {list(config.in_hand_deg)}")
     if config.trials_per_cell < 1:
         raise CampaignError("--trials-per-cell must be >= 1")
-    from sim_world.sensor_profiles import PROFILES
+    from sim_world.sensor_profiles import UnknownProfile, sensor_profile
 
-    if config.sensor not in PROFILES:
-        raise CampaignError(f"--sensor {config.sensor}: unknown sensor profile; allowed: "
-                            f"{', '.join(PROFILES)}")
+    try:
+        sensor_profile(config.sensor)
+    except UnknownProfile as error:
+        raise CampaignError(f"--sensor {config.sensor}: {error}") from None
     return _check_weights(sorted({c.method for c in cells if c.method.startswith("placenet-")}),
                           sensor=config.sensor)
 
 
-def _check_weights(methods: Iterable[str], *, sensor: str = DEFAULT_SENSOR
+def _check_weights(methods: Iterable[str], *, sensor: str = DEFAULT_SENSOR_PROFILE
                    ) -> dict[str, dict[str, str]]:
     """Load each placenet's default weights once here: a missing file stops the campaign."""
     from placing_bt.estimation import EstimatorError, default_weights, make_estimator

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from placing_bt import shipped
-from placing_bt.estimation import DEFAULT_SENSOR
+from placing_bt.backends import DEFAULT_SENSOR_PROFILE
 
 TREE = shipped.folder("trees") / "place_object.xml"
 TREE_FILES = (TREE, shipped.folder("trees") / "lib" / "place.xml")
@@ -59,7 +59,7 @@ class CampaignConfig:
     in_hand_deg: tuple[float, ...] = DEFAULT_IN_HAND_DEG
     trials_per_cell: int = 1
     seed: int = 0
-    sensor: str = DEFAULT_SENSOR  # the simulated sensor-and-grasp profile
+    sensor: str = DEFAULT_SENSOR_PROFILE  # the simulated sensor-and-grasp profile
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ class TrialKey:
     in_hand_deg: float
     repeat: int
     seed: int
-    sensor: str = DEFAULT_SENSOR
+    sensor: str = DEFAULT_SENSOR_PROFILE
 
     @property
     def row_key(self) -> RowKey:

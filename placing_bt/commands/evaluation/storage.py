@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from placing_bt import shipped
+from placing_bt.backends import DEFAULT_SENSOR_PROFILE
 from placing_bt.commands.evaluation.preflight import file_sha256
 from placing_bt.commands.evaluation.protocol import (
     TREE_FILES,
@@ -17,7 +18,6 @@ from placing_bt.commands.evaluation.protocol import (
     RowKey,
     TrialKey,
 )
-from placing_bt.estimation import DEFAULT_SENSOR
 from placing_bt.output_files import NoSpaceError, no_space, write_atomically
 
 COLUMNS: tuple[str, ...] = ("object", "method", "arm_pose", "in_hand_deg", "repeat", "seed",
@@ -129,14 +129,14 @@ def order_rows(rows: Iterable[Row], plan: Sequence[TrialKey]) -> list[Row]:
 
 # --------------------------------------------------------------------------- the manifest
 def check_manifest(path: Path, *, seed: int, weights: Mapping[str, Mapping[str, str]],
-                   sensor: str = DEFAULT_SENSOR) -> dict[str, Any]:
+                   sensor: str = DEFAULT_SENSOR_PROFILE) -> dict[str, Any]:
     """What the rows in DIR were produced with must match what this run would use."""
     trees = {shipped.shown(p): file_sha256(p) for p in TREE_FILES}
     manifest = {"seed": seed, "sensor": sensor, "trees": trees, "weights": dict(weights)}
     if not path.exists():
         return manifest
     old = _read_manifest(path)
-    if old.get("sensor", DEFAULT_SENSOR) != sensor:
+    if old.get("sensor", DEFAULT_SENSOR_PROFILE) != sensor:
         raise CampaignError(f"{path.parent} holds a campaign on sensor profile "
                             f"{old.get('sensor')!r}, not {sensor!r}: use a new --out")
     if old.get("seed") != seed:
