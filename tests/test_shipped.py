@@ -87,7 +87,7 @@ def test_version_is_the_installed_distributions(capsys: pytest.CaptureFixture[st
 
 def _source_packages() -> set[str]:
     return {".".join(init.parent.relative_to(ROOT).parts)
-            for package in ("placing_bt", "sim_world", "placing_ros2")
+            for package in ("placing_bt", "py_trees_btcpp", "sim_world", "placing_ros2")
             for init in (ROOT / package).rglob("__init__.py")}
 
 

@@ -24,9 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from placing_bt.backends import DEFAULT_SENSOR_PROFILE
 from sim_world.myrmex import COLS, ROWS
 from sim_world.physics_settings import DEFAULT_PHYSICS, PHYSICS, physics_problem
-from sim_world.sensor_profiles import PROFILES
+from sim_world.sensor_profiles import PROFILES, UnknownProfile, sensor_profile
 from sim_world.world import HandoverError, HandoverSpec, SimWorld, WorldConfig
 
 # Real ranges read off the authors' plots (docs/SENSOR_MODEL.md): (low, high).
@@ -209,7 +210,7 @@ def render(stats: dict[str, float], *, sensor: str, grasps_per_object: int,
 def add_subcommand(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("calibrate", help="simulated pad image statistics beside the "
                                               "real Myrmex's (docs/SENSOR_MODEL.md)")
-    parser.add_argument("--sensor", default="realistic",
+    parser.add_argument("--sensor", default=DEFAULT_SENSOR_PROFILE,
                         help=f"sensor profile: {', '.join(PROFILES)}")
     parser.add_argument("--physics", default=DEFAULT_PHYSICS,
                         help=f"physics settings: {', '.join(PHYSICS)} (default "
@@ -222,9 +223,10 @@ def add_subcommand(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
-    if args.sensor not in PROFILES:
-        print(f"placing-bt calibrate: unknown sensor profile '{args.sensor}'; allowed: "
-              f"{', '.join(PROFILES)}", file=sys.stderr)
+    try:
+        sensor_profile(args.sensor)
+    except UnknownProfile as error:
+        print(f"placing-bt calibrate: {error}", file=sys.stderr)
         return 2
     if physics_problem(args.physics) is not None:
         print(f"placing-bt calibrate: --physics: {physics_problem(args.physics)}",

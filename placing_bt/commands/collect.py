@@ -34,6 +34,7 @@ import numpy as np
 from tqdm import tqdm
 
 from placing_bt import inputs
+from placing_bt.backends import DEFAULT_SENSOR_PROFILE
 from placing_bt.executors import (
     WORKERS_RANGE,
     Abandoned,
@@ -42,15 +43,13 @@ from placing_bt.executors import (
     Retried,
     Task,
     WorkerSetup,
-    add_executor_options,
-    check_executor_options,
     default_workers,
-    make_executor,
 )
-from placing_bt.ports import Range
+from placing_bt.executors.options import add_executor_options, check_executor_options, make_executor
+from py_trees_btcpp.ports import Range
 from sim_world.objects import ObjectSpec
 from sim_world.physics_settings import DEFAULT_PHYSICS, PHYSICS, physics_problem
-from sim_world.sensor_profiles import DEFAULT_PROFILE, PROFILES, sensor_profile
+from sim_world.sensor_profiles import PROFILES, UnknownProfile, sensor_profile
 from sim_world.tiago import FINGER_TRAVEL
 from sim_world.world import (
     HandoverError,
@@ -72,7 +71,7 @@ class CollectionPlan:
     offset_range: float = 0.04  # m, uniform around the object's default offset
     posture_noise: float = 0.05  # rad, uniform perturbation of each arm joint
     settle: float = 0.3  # s after the handover
-    sensor: str = DEFAULT_PROFILE  # sensor-and-grasp profile
+    sensor: str = DEFAULT_SENSOR_PROFILE  # sensor-and-grasp profile
     physics: str = DEFAULT_PHYSICS  # physics settings (sim_world/physics_settings.py)
     size_scale: float = 1.0  # >= 1: each dimension times a log-uniform factor in [1/s, s]
     mass_scale: float = 1.0  # >= 1: the mass times a log-uniform factor in [1/s, s]
@@ -276,12 +275,8 @@ def collect_shards(plan: CollectionPlan, *, out: Path, shard_size: int, meta: di
     A re-run of the same plan skips the complete shards (an interrupted collection resumes);
     returns the number of shards written now.
     """
-    from placing_bt.estimation.shards import (
-        prepare_shards,
-        shard_dir,
-        shard_ranges,
-        write_shard,
-    )
+    from placing_bt.estimation.dataset import shard_dir
+    from placing_bt.estimation.shards import prepare_shards, shard_ranges, write_shard
 
     tally = tally if tally is not None else CollectTally()
     total = len(plan.jobs())
@@ -339,9 +334,9 @@ def add_subcommand(sub: argparse._SubParsersAction) -> None:
                         default=0.0, metavar="D",
                         help="move each object's centre of mass along its z by a uniform "
                              "shift in [-D, D] m per sample; 0: as catalogued (default)")
-    parser.add_argument("--sensor", default=DEFAULT_PROFILE,
+    parser.add_argument("--sensor", default=DEFAULT_SENSOR_PROFILE,
                         help=f"sensor-and-grasp profile: {', '.join(PROFILES)} "
-                             f"(default {DEFAULT_PROFILE})")
+                             f"(default {DEFAULT_SENSOR_PROFILE})")
     parser.add_argument("--physics", default=DEFAULT_PHYSICS,
                         help=f"physics settings: {', '.join(PHYSICS)} (default "
                              f"{DEFAULT_PHYSICS}; docs/SIMULATION.md)")
@@ -380,9 +375,10 @@ def _check_args(args: argparse.Namespace, objects: Sequence[str]) -> None:
         if args.size_scale != 1.0 and spec.shape not in ("box", "cylinder"):
             raise ValueError(f"--size-scale varies boxes and cylinders; '{name}' is a "
                              f"{spec.shape}")
-    if args.sensor not in PROFILES:
-        raise ValueError(f"unknown sensor profile '{args.sensor}'; allowed: "
-                         f"{', '.join(PROFILES)}")
+    try:
+        sensor_profile(args.sensor)
+    except UnknownProfile as error:
+        raise ValueError(str(error)) from None
     if physics_problem(args.physics) is not None:
         raise ValueError(f"--physics: {physics_problem(args.physics)}")
     if args.samples_per_object < 1:
@@ -407,8 +403,13 @@ DYNAMICS_DEFAULTS = {"mass_scale": 1.0, "friction_scale": 1.0, "com_shift_m": 0.
 def _cmd_collect(args: argparse.Namespace) -> int:
     import sys
 
-    from placing_bt.estimation.dataset import META_FILE, SAMPLES_FILE, DatasetError, write_dataset
-    from placing_bt.estimation.shards import SHARDS_FILE
+    from placing_bt.estimation.dataset import (
+        META_FILE,
+        SAMPLES_FILE,
+        SHARDS_FILE,
+        DatasetError,
+        write_dataset,
+    )
 
     objects = tuple(name.strip() for name in args.objects.split(",") if name.strip())
     try:

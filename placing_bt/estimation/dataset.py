@@ -45,10 +45,10 @@ from typing import Any
 
 import numpy as np
 
+from placing_bt.file_headers import VersionedFormat
 from placing_bt.output_files import partial_path
 
-FORMAT_TAG = "placing_bt.dataset"
-FORMAT_VERSION = 1
+DATASET_FORMAT = VersionedFormat("placing_bt.dataset", 1)
 META_FILE = "dataset.json"
 SAMPLES_FILE = "samples.npz"
 CONVENTIONS = "docs/CONVENTIONS.md"
@@ -168,7 +168,7 @@ def _check_samples(where: str, samples: Mapping[str, Any], count: int | None
     unknown = sorted(set(samples) - set(FIELDS))
     if unknown:
         raise DatasetError(f"{where}: unknown field(s) {', '.join(unknown)} (format v"
-                           f"{FORMAT_VERSION} has exactly: {', '.join(FIELDS)})")
+                           f"{DATASET_FORMAT.version} has exactly: {', '.join(FIELDS)})")
     first = np.asarray(samples["tactile"])
     n = count if count is not None else (int(first.shape[0]) if first.ndim else 0)
     checked = {name: _check_field(where, name, samples[name], n) for name in FIELDS}
@@ -220,7 +220,7 @@ def write_dataset(directory: str | Path, samples: Mapping[str, np.ndarray],
     if (directory / META_FILE).exists() and not overwrite:
         raise DatasetError(f"{directory / META_FILE} already exists (pass overwrite=True)")
     header = {
-        "format": FORMAT_TAG, "version": FORMAT_VERSION, "count": len(checked["tactile"]),
+        **DATASET_FORMAT.header(), "count": len(checked["tactile"]),
         "objects": sorted({str(o) for o in checked["object"]}),
         "seed": meta["seed"], "created_by": str(meta["created_by"]), "conventions": CONVENTIONS,
         "fields": _fields_json(),
@@ -251,12 +251,9 @@ def _read_meta(meta_path: Path) -> dict[str, Any]:
         raise DatasetError(f"{meta_path}: not valid JSON: {exc}") from exc
     if not isinstance(meta, dict):
         raise DatasetError(f"{meta_path}: top level must be a JSON object")
-    if meta.get("format") != FORMAT_TAG:
-        raise DatasetError(f"{meta_path}: format is {meta.get('format')!r}, expected "
-                           f"{FORMAT_TAG!r}")
-    if meta.get("version") != FORMAT_VERSION:
-        raise DatasetError(f"{meta_path}: version {meta.get('version')!r} is not supported "
-                           f"(this code reads version {FORMAT_VERSION})")
+    wrong_header = DATASET_FORMAT.problem(meta)
+    if wrong_header:
+        raise DatasetError(f"{meta_path}: {wrong_header}")
     count = meta.get("count")
     if not isinstance(count, int) or isinstance(count, bool) or count < 1:
         raise DatasetError(f"{meta_path}: 'count' must be a positive integer, got {count!r}")
@@ -279,9 +276,7 @@ def _read_arrays(samples_path: Path) -> dict[str, np.ndarray]:
 def read_dataset(directory: str | Path) -> Dataset:
     """Read and validate a v1 dataset directory (or a sharded one, as one dataset)."""
     directory = Path(directory)
-    if not (directory / META_FILE).exists() and (directory / "shards.json").is_file():
-        from placing_bt.estimation.shards import read_sharded
-
+    if not (directory / META_FILE).exists() and (directory / SHARDS_FILE).is_file():
         return read_sharded(directory)
     meta_path = directory / META_FILE
     meta = _read_meta(meta_path)
@@ -308,7 +303,7 @@ def merge_datasets(datasets: Sequence[Dataset], *, created_by: str = "merge_data
                 "seed": d.meta.get("seed"), "created_by": d.meta.get("created_by")}
                for d in datasets]
     meta = {**_shared_settings(datasets),
-            "format": FORMAT_TAG, "version": FORMAT_VERSION, "count": len(samples["tactile"]),
+            **DATASET_FORMAT.header(), "count": len(samples["tactile"]),
             "objects": sorted({str(o) for o in samples["object"]}), "seed": None,
             "created_by": created_by, "conventions": CONVENTIONS, "fields": _fields_json(),
             "sources": sources}
@@ -342,3 +337,53 @@ def dataset_meta_for_write(dataset: Dataset) -> dict[str, Any]:
     """``dataset.meta`` without the computed keys, ready for ``write_dataset``."""
     computed = {"format", "version", "count", "objects", "conventions", "fields"}
     return {k: v for k, v in dataset.meta.items() if k not in computed}
+
+
+# --- sharded datasets (read; placing_bt.estimation.shards writes them) ----------------------
+SHARDS_FORMAT = VersionedFormat("placing_bt.shards", 1)
+SHARDS_FILE = "shards.json"
+
+
+def shard_dir(folder: Path, index: int) -> Path:
+    return folder / f"shard-{index:05d}"
+
+
+def read_manifest(path: Path) -> dict[str, Any]:
+    """The checked manifest (``shards.json``) of a sharded dataset."""
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise DatasetError(f"{path}: not a readable JSON manifest: {error}") from None
+    if not isinstance(manifest, dict):
+        raise DatasetError(f"{path}: top level must be a JSON object")
+    wrong_header = SHARDS_FORMAT.problem(manifest)
+    if wrong_header:
+        raise DatasetError(f"{path}: {wrong_header}")
+    shards = manifest.get("shards")
+    if not isinstance(shards, int) or isinstance(shards, bool) or shards < 1:
+        raise DatasetError(f"{path}: 'shards' must be a positive integer, got {shards!r}")
+    return manifest
+
+
+def read_sharded(folder: str | Path) -> Dataset:
+    """Every shard of ``folder``, in index order, as one dataset."""
+    folder = Path(folder)
+    manifest = read_manifest(folder / SHARDS_FILE)
+    missing = [i for i in range(manifest["shards"])
+               if not (shard_dir(folder, i) / META_FILE).exists()]
+    if missing:
+        raise DatasetError(f"{folder}: {len(missing)} of {manifest['shards']} shards are not "
+                           f"complete (first: {shard_dir(folder, missing[0]).name}); run the "
+                           f"same `placing-bt collect` command again to finish them")
+    merged = merge_datasets([read_dataset(shard_dir(folder, i))
+                             for i in range(manifest["shards"])],
+                            created_by=str(manifest.get("created_by", "sharded collection")))
+    lost = [entry for source in range(manifest["shards"])
+            for entry in _shard_meta(folder, source).get("lost", [])]
+    meta = {**merged.meta, "seed": manifest.get("seed"), "shards": manifest["shards"],
+            "lost": lost}
+    return Dataset(samples=merged.samples, meta=meta, path=folder)
+
+
+def _shard_meta(folder: Path, index: int) -> dict[str, Any]:
+    return json.loads((shard_dir(folder, index) / META_FILE).read_text(encoding="utf-8"))

@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from placing_bt import inputs
+from placing_bt.backends import DEFAULT_SENSOR_PROFILE
 from placing_bt.commands.evaluation.campaign import OUTPUT_NAMES, run_campaign
 from placing_bt.commands.evaluation.protocol import (
     DEFAULT_ARM_POSES,
@@ -20,15 +21,10 @@ from placing_bt.commands.evaluation.protocol import (
     CampaignError,
     format_deg,
 )
-from placing_bt.estimation import DEFAULT_SENSOR
-from placing_bt.executors import (
-    WORKERS_RANGE,
-    ExecutorError,
-    add_executor_options,
-    check_executor_options,
-)
+from placing_bt.executors import WORKERS_RANGE, ExecutorError
+from placing_bt.executors.options import add_executor_options, check_executor_options
 from placing_bt.output_files import NoSpaceError
-from placing_bt.ports import Range
+from py_trees_btcpp.ports import Range
 from sim_world.physics_settings import DEFAULT_PHYSICS
 
 
@@ -63,7 +59,7 @@ def add_subcommand(sub: argparse._SubParsersAction) -> None:
                              "CPU of the cluster)")
     add_executor_options(parser)
     parser.add_argument("--seed", type=inputs.seed, default=0, help="campaign seed (default 0)")
-    parser.add_argument("--sensor", default=DEFAULT_SENSOR, metavar="PROFILE",
+    parser.add_argument("--sensor", default=DEFAULT_SENSOR_PROFILE, metavar="PROFILE",
                         help="simulated sensor-and-grasp profile: realistic (default) or ideal")
     parser.add_argument("--physics", default=DEFAULT_PHYSICS, metavar="SETTINGS",
                         help="simulated physics settings: reference (default; every published "
@@ -122,7 +118,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _campaign_doc() -> str | None:
-    """The package's docstring (the protocol and the files written) is the command's help."""
-    import placing_bt.commands.evaluation
+    """The package's docstring (the protocol and the files written) is the command's help.
 
-    return placing_bt.commands.evaluation.__doc__
+    Read from ``sys.modules``, not imported: the package is initialised before this module."""
+    return sys.modules[__name__.rpartition(".")[0]].__doc__

@@ -10,14 +10,14 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from placing_bt import shipped
-from placing_bt.commands.evaluation.preflight import _sha256
+from placing_bt.backends import DEFAULT_SENSOR_PROFILE
+from placing_bt.commands.evaluation.preflight import file_sha256
 from placing_bt.commands.evaluation.protocol import (
     TREE_FILES,
     CampaignError,
     RowKey,
     TrialKey,
 )
-from placing_bt.estimation import DEFAULT_SENSOR
 from placing_bt.output_files import NoSpaceError, no_space, write_atomically
 from sim_world.physics_settings import DEFAULT_PHYSICS
 
@@ -130,11 +130,11 @@ def order_rows(rows: Iterable[Row], plan: Sequence[TrialKey]) -> list[Row]:
 
 # --------------------------------------------------------------------------- the manifest
 def check_manifest(path: Path, *, seed: int, weights: Mapping[str, Mapping[str, str]],
-                   sensor: str = DEFAULT_SENSOR,
+                   sensor: str = DEFAULT_SENSOR_PROFILE,
                    physics: str = DEFAULT_PHYSICS) -> dict[str, Any]:
     """What the rows in DIR were produced with must match what this run would use (a
     campaign.json without ``physics`` was run on the reference physics)."""
-    trees = {shipped.shown(p): _sha256(p) for p in TREE_FILES}
+    trees = {shipped.shown(p): file_sha256(p) for p in TREE_FILES}
     manifest = {"seed": seed, "sensor": sensor, "physics": physics, "trees": trees,
                 "weights": dict(weights)}
     if not path.exists():
@@ -144,7 +144,7 @@ def check_manifest(path: Path, *, seed: int, weights: Mapping[str, Mapping[str, 
         raise CampaignError(f"{path.parent} holds a campaign on physics "
                             f"{old.get('physics', DEFAULT_PHYSICS)!r}, not {physics!r}: use a "
                             "new --out")
-    if old.get("sensor", DEFAULT_SENSOR) != sensor:
+    if old.get("sensor", DEFAULT_SENSOR_PROFILE) != sensor:
         raise CampaignError(f"{path.parent} holds a campaign on sensor profile "
                             f"{old.get('sensor')!r}, not {sensor!r}: use a new --out")
     if old.get("seed") != seed:
