@@ -26,6 +26,7 @@ from placing_bt import interrupts
 interrupts.hold_from_start_up(sys.argv[0])  # before the heavy imports below
 
 import argparse  # noqa: E402
+import os  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -309,6 +310,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:  # outside a run (argument parsing, another command)
         print("placing-bt: interrupted", file=sys.stderr)
         return EXIT_FAILURE
+    except BrokenPipeError:  # the reader went away (``placing-bt trees | head``): not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_SUCCESS
     except OSError as error:  # any command's output on a full disk; its partials are gone
         if not no_space(error):
             raise
