@@ -54,15 +54,22 @@ count = ranged(int, Range(1, 10**6, ""))
 
 
 # --- the inputs of a command -------------------------------------------------------------------
-def _package_folder(name: str) -> Path:
-    """A top-level package's folder, found without importing it (sim_world imports PyBullet)."""
-    spec = importlib.util.find_spec(name)
-    assert spec is not None and spec.origin is not None, name
-    return Path(spec.origin).parent
+def _package_folders(*names: str) -> tuple[Path, ...]:
+    """The folders of these top-level packages, found without importing them (sim_world
+    imports PyBullet); a package that is not installed has no files to protect."""
+    folders = []
+    for name in names:
+        try:
+            spec = importlib.util.find_spec(name)
+        except ImportError:
+            continue
+        if spec is not None and spec.origin is not None:
+            folders.append(Path(spec.origin).parent)
+    return tuple(folders)
 
 
 SHIPPED_INPUTS: tuple[Path, ...] = (*(shipped.folder(kind) for kind in shipped.KINDS),
-                                    _package_folder("sim_world"))
+                                    *_package_folders("sim_world"))
 """What every command may read whatever it is given: the tree library, the shipped weights
 (every sensor profile's), the fault suite, the object catalogue, the placing poses and the
 meshes (in a checkout or an installed wheel alike)."""

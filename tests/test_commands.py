@@ -66,7 +66,8 @@ def test_train_then_score_print_their_figures(tmp_path: Path,
                       rf"59222 parameters, 48 train / 12 test samples -> {re.escape(str(weights))}"
                       rf" \(trained in {NUMBER} s\)", out)
     assert match, out
-    assert 0.0 < float(match.group(1)) < 3.2 and float(match.group(3)) > 0.0
+    # The wall time is printed, not judged: two epochs on 60 samples may round to 0.0 s.
+    assert 0.0 < float(match.group(1)) < 3.2 and float(match.group(3)) >= 0.0
     card = load_placenet(weights, expected_modality="tactile").card
     assert card["epochs"] == 2 and card["n_samples"] == 60
     assert f"{card['test_loss_rad']:.4f}" == match.group(1)
