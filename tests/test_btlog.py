@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 import zmq
 from btcpp_oracle import PERIOD_S, btcpp_available
-from groot2_harness import Client, Pair, canonical, free_port_pair
+from groot2_harness import Pair, canonical, free_port_pair
 from test_btcpp_conformance import CASES as CONFORMANCE_CASES
 from test_groot2 import CASES, stubbed_placing_tree
 
@@ -116,26 +116,23 @@ def test_a_taken_groot_port_is_bad_input(tmp_path: Path) -> None:
 
 
 def test_sigterm_leaves_a_complete_btlog(tmp_path: Path) -> None:
-    port = free_port_pair()
-    btlog = tmp_path / "run.btlog"
-    run = _run("--groot", str(port), "--btlog", str(btlog), "--json", str(tmp_path / "r.json"))
-    client = Client(port)
-    client.socket.setsockopt(zmq.RCVTIMEO, 120_000)
-    try:
-        while True:  # wait for the tree to be running a leaf below the root's first child
-            buffer = dict(protocol.unpack_status_buffer(client.payload(protocol.STATUS)))
-            if sum(status == protocol.RUNNING for status in buffer.values()) >= 3:
-                break
-        run.send_signal(signal.SIGTERM)
-        run.wait()
-    finally:
-        client.close()
-    assert run.returncode == 1  # INTERRUPTED
-    log = read_btlog(btlog)
+    """SIGTERM at a known state (the run waits after its fifth tick, mid-handover, with nodes
+    RUNNING): the .btlog is complete, and the halt brought every node back to IDLE."""
+    from signal_support import MARK, start_waiting, wait_for_line
+
+    btlog, log = tmp_path / "run.btlog", tmp_path / "stderr.txt"
+    run = start_waiting(["run", str(ROOT / "trees" / "place_cylinder.xml"), "--quiet",
+                         "--btlog", str(btlog), "--json", str(tmp_path / "r.json")],
+                        run=1, log=log)
+    wait_for_line(run, MARK, log=log)
+    run.send_signal(signal.SIGTERM)
+    run.wait()
+    assert run.returncode == 1, log.read_text()  # INTERRUPTED
+    changes = read_btlog(btlog).changes()
     last: dict[int, int] = {}
-    for uid, _previous, new in log.changes():
+    for uid, _previous, new in changes:
         last[uid] = new
-    assert protocol.RUNNING in {new for _, _, new in log.changes()}
+    assert protocol.RUNNING in {new for _, _, new in changes}
     assert all(status == protocol.IDLE for status in last.values())  # halted: all IDLE again
     assert not list(tmp_path.glob(".*partial*"))
 
