@@ -27,9 +27,6 @@ from __future__ import annotations
 import errno
 import math
 import os
-import shutil
-import subprocess
-import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import TracebackType
@@ -38,11 +35,11 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 import py_trees
 import rerun as rr
-import rerun.blueprint as rrb
 from py_trees.common import Status
 from scipy.spatial.transform import Rotation
 
 from placing_bt.output_files import create_new, partial_path
+from placing_bt.rerun_files import default_blueprint
 from placing_bt.robot import TORSO_JOINT
 from py_trees_btcpp import blackboard
 from py_trees_btcpp.nodes.base import node_path
@@ -617,8 +614,6 @@ def _time_columns(ticks: np.ndarray, nanos: np.ndarray) -> list[rr.TimeColumn]:
             rr.TimeColumn(SIM_TIME, duration=nanos.astype("timedelta64[ns]"))]
 
 
-
-
 def _fmt(value: Any) -> str:
     return f"{value:.3g}" if isinstance(value, (int, float)) else str(value)
 
@@ -647,52 +642,6 @@ def _result_markdown(status: str, reason: str | None, result: RunResult | None) 
                   f"- phases: {result.phase_durations}"]
         lines += [f"- failure: {failure}" for failure in result.failures]
     return "\n".join(lines)
-
-
-def default_blueprint() -> rrb.Blueprint:
-    """The 3D world, the three pad images, the signals and the tree log."""
-    world = rrb.Spatial3DView(name="world", origin="world", overrides={
-        "world/tiago/collision_geometries": rrb.EntityBehavior(visible=False)})
-    pads = rrb.Horizontal(
-        rrb.Spatial2DView(name="left pad", origin="tactile/left"),
-        rrb.Spatial2DView(name="right pad", origin="tactile/right"),
-        rrb.Spatial2DView(name="merged + estimate", origin="tactile/merged"))
-    signals = rrb.Tabs(
-        rrb.TimeSeriesView(name="contact", origin="signals/contact"),
-        rrb.TimeSeriesView(name="wrist force", origin="signals/wrench/force"),
-        rrb.TimeSeriesView(name="wrist torque", origin="signals/wrench/torque"),
-        rrb.TimeSeriesView(name="torso & fingers", origin="signals",
-                           contents=["signals/torso_height", "signals/finger_opening"]))
-    text = rrb.Tabs(
-        rrb.TextLogView(name="tree log", origin="/", contents=["tree/log"]),
-        rrb.TextDocumentView(name="tree", origin="tree/state"),
-        rrb.TextDocumentView(name="result", origin="result"),
-        rrb.TextDocumentView(name="IK", origin="ik/report"),
-        rrb.BarChartView(name="IK rotation error", origin="ik/rotation_error"))
-    return rrb.Blueprint(
-        rrb.Horizontal(rrb.Vertical(world, text, row_shares=[3, 2]),
-                       rrb.Vertical(pads, signals, row_shares=[1, 2]), column_shares=[3, 2]),
-        collapse_panels=True)
-
-
-def rerun_executable() -> str:
-    """The ``rerun`` CLI of this interpreter's environment (else the one on PATH)."""
-    beside = Path(sys.executable).with_name("rerun")
-    if beside.exists():
-        return str(beside)
-    found = shutil.which("rerun")
-    if found is None:
-        raise FileNotFoundError("no 'rerun' executable next to the interpreter or on PATH")
-    return found
-
-
-def verify_recording(path: Path | str) -> None:
-    """Run ``rerun rrd verify PATH``; raise RuntimeError with its output if it fails."""
-    proc = subprocess.run([rerun_executable(), "rrd", "verify", str(path)],
-                          capture_output=True, text=True, timeout=120, check=False)
-    if proc.returncode != 0:
-        raise RuntimeError(f"rerun rrd verify {path} failed (exit {proc.returncode}):\n"
-                           f"{proc.stdout}{proc.stderr}")
 
 
 def _write_failure(path: Path, error: RuntimeError) -> OSError:

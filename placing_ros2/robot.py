@@ -121,7 +121,7 @@ class Ros2Robot:
 
     def __init__(self, *, config: Ros2Config) -> None:
         from sim_world import tiago
-        from sim_world.world import load_placing_poses
+        from sim_world.world_config import load_placing_poses
 
         self.config = config
         self._urdf = tiago.robot_urdf()

@@ -12,7 +12,8 @@ from placing_bt.runner import Runner
 from py_trees_btcpp import blackboard
 from py_trees_btcpp.nodes.base import Literal
 from sim_world.behaviours import SimHandover
-from sim_world.world import SimWorld, TableConfig, WorldConfig
+from sim_world.world import SimWorld
+from sim_world.world_config import TableConfig, WorldConfig
 
 
 def descent_tree(*, name: str, angle: float, pose: int, detector: str,

@@ -229,7 +229,7 @@ def test_run_with_faults_fails_and_says_what_was_injected(tmp_path: Path) -> Non
     assert code == 1 and result["status"] == "FAILURE"
     assert "abort_no_valid_estimate" in result["failure_reason"]
     assert "tactile_nan" in result["blackboard"][faults.FAULT_LOG_KEY]
-    from placing_bt.recording import verify_recording
+    from placing_bt.rerun_files import verify_recording
 
     verify_recording(tmp_path / "run.rrd")
 

@@ -32,7 +32,7 @@ from placing_bt.behaviours.estimate import EstimatePlacingNormal
 from placing_bt.behaviours.move import MoveAbove
 from placing_bt.commands.trial import Trial, TrialSpec, load, palette, run_trial
 from placing_bt.kinematics import rotation_angle
-from placing_bt.recording import verify_recording
+from placing_bt.rerun_files import verify_recording
 from placing_bt.runner import Runner, RunResult
 from placing_bt.tree_files import load_tree
 from py_trees_btcpp import blackboard

@@ -23,7 +23,7 @@ from placing_bt import faults
 from placing_bt.commands import fault_suite
 from placing_bt.commands.cli import main
 from placing_bt.commands.trial import TrialSpec, run_trial
-from placing_bt.recording import verify_recording
+from placing_bt.rerun_files import verify_recording
 
 ROOT = Path(__file__).resolve().parents[1]
 HERE = ROOT / "tests" / "kinematic"

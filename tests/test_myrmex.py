@@ -9,7 +9,8 @@ from conftest import principal_angle, wrap_half_turn
 
 from placing_bt.behaviours.descend import descent_offset
 from sim_world.objects import ObjectSpec, load_catalogue, write_box_mesh
-from sim_world.world import HandoverSpec, SimWorld, WorldConfig
+from sim_world.world import HandoverSpec, SimWorld
+from sim_world.world_config import WorldConfig
 
 NOISE_SD = 0.01
 BIAS_SD = 0.003  # MyrmexConfig.bias_sd

@@ -22,7 +22,8 @@ from scipy.spatial.transform import Rotation
 import sim_world.behaviours  # noqa: F401 - registers the sim-only nodes in the palette
 from placing_bt.behaviours.descend import CalibrateContact, DescendUntilContact
 from placing_bt.behaviours.estimate import EstimatePlacingNormal
-from placing_bt.recording import Recorder, verify_recording
+from placing_bt.recording import Recorder
+from placing_bt.rerun_files import verify_recording
 from placing_bt.runner import Runner, RunResult
 from placing_bt.tree_files import load_tree
 from py_trees_btcpp import blackboard

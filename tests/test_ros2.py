@@ -173,7 +173,7 @@ def ros_trial(tmp_path_factory: pytest.TempPathFactory) -> Iterator[RosTrial]:
 def test_place_cylinder_succeeds_over_ros2_and_is_recorded(ros_trial: RosTrial) -> None:
     from rerun.chunk import RrdReader
 
-    from placing_bt.recording import verify_recording
+    from placing_bt.rerun_files import verify_recording
 
     client = ros_trial.client
     assert client.returncode == 0, client.stderr

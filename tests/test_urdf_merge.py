@@ -11,7 +11,8 @@ import pytest
 
 from sim_world import tiago
 from sim_world.urdf_merge import physics_model
-from sim_world.world import SimWorld, WorldConfig
+from sim_world.world import SimWorld
+from sim_world.world_config import WorldConfig
 
 TWO_BOXES = """<robot name="two">
   <link name="a"><inertial><origin xyz="0 0 0"/><mass value="2.0"/>

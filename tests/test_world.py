@@ -12,7 +12,8 @@ from sim_world import tiago
 from sim_world import world as world_module
 from sim_world.physics_client import PhysicsClient
 from sim_world.physics_settings import DEFAULT_PHYSICS, PHYSICS, UnknownPhysics
-from sim_world.world import HandoverError, HandoverSpec, SimWorld, WorldConfig
+from sim_world.world import HandoverError, HandoverSpec, SimWorld
+from sim_world.world_config import WorldConfig
 
 
 def in_hand(world: SimWorld) -> tuple[np.ndarray, np.ndarray]:

@@ -44,7 +44,8 @@ TREES = shipped.folder("trees")
 
 
 def _world(obj: str = "cylinder", **config_changes: object):
-    from sim_world.world import HandoverSpec, SimWorld, WorldConfig
+    from sim_world.world import HandoverSpec, SimWorld
+    from sim_world.world_config import WorldConfig
 
     world = SimWorld(seed=0, config=replace(WorldConfig(), **config_changes))
     world.handover(HandoverSpec(object=obj, in_hand_deg=20.0, arm_pose=0))

@@ -28,7 +28,8 @@ from placing_bt.backends import DEFAULT_SENSOR_PROFILE
 from sim_world.myrmex import COLS, ROWS
 from sim_world.physics_settings import DEFAULT_PHYSICS, PHYSICS, physics_problem
 from sim_world.sensor_profiles import PROFILES, UnknownProfile, sensor_profile
-from sim_world.world import HandoverError, HandoverSpec, SimWorld, WorldConfig
+from sim_world.world import HandoverError, HandoverSpec, SimWorld
+from sim_world.world_config import WorldConfig
 
 # Real ranges read off the authors' plots (docs/SENSOR_MODEL.md): (low, high).
 REAL_RANGES: dict[str, tuple[float, float]] = {

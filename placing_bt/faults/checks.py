@@ -127,7 +127,7 @@ def _result_valid(path: Path, outcome: Outcome) -> tuple[bool, str]:
 
 
 def _recording_valid(path: Path) -> tuple[bool, str]:
-    from placing_bt.recording import verify_recording
+    from placing_bt.rerun_files import verify_recording
 
     if not path.exists():
         return False, "no recording written"

@@ -18,7 +18,8 @@ def preflight(config: CampaignConfig, cells: Sequence[Cell]) -> dict[str, dict[s
     """
     from placing_bt.estimation import METHODS
     from sim_world.objects import load_catalogue
-    from sim_world.world import MAX_IN_HAND_DEG, load_placing_poses
+    from sim_world.world import MAX_IN_HAND_DEG
+    from sim_world.world_config import load_placing_poses
 
     catalogue = load_catalogue()
     for obj in sorted({cell.object for cell in cells}):
