@@ -163,7 +163,11 @@ class Runner:
         visitors = self.tree.visitors
         for visitor in visitors:
             visitor.initialise()
-        visit = (lambda node: [node.visit(visitor) for visitor in visitors]) if visitors else None
+        visit = None
+        if len(visitors) == 1:
+            visit = visitors[0].run  # what ``Behaviour.visit`` calls, without two calls a node
+        elif visitors:
+            visit = lambda node: [node.visit(visitor) for visitor in visitors]  # noqa: E731
         # BT.CPP's tickOnce: ticks again while a node woke the tree up
         self.ticked = tick_once(self.tree.root, visit)
         self.tree.count += 1

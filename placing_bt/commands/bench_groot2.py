@@ -5,11 +5,11 @@ Two figures, because on a loaded machine the wall time of whole episodes is nois
 either cost: the paired ratio (each variant's wall time over the plain run of the same
 repetition, the variants interleaved), and the direct cost, which that noise does not swamp:
 the CPU time spent inside the monitor's calls from the tick thread (``HookClock``: the pre-tick
-hook, the visitor, the after-tick sweep; the server's and the log's listeners run inside
-them), plus the CPU time of every other thread beyond the plain run's (the server's thread,
-the polling client's, ZeroMQ's I/O threads; the first two also measured alone with
-``time.thread_time`` inside each), as a share of the episode's CPU time in the tick thread,
-which on an idle machine is its wall time.
+hook while it is on, the visitor, the after-tick sweep; the server's and the log's listeners
+run inside them), plus the CPU time of every other thread beyond the plain run's (the
+server's thread, the polling client's, ZeroMQ's I/O threads; the first two also measured
+alone with ``time.thread_time`` inside each), as a share of the episode's CPU time in the
+tick thread, which on an idle machine is its wall time.
 """
 
 from __future__ import annotations

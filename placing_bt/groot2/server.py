@@ -36,7 +36,6 @@ from placing_bt.groot2.layout import Subtree, TreeLayout
 from placing_bt.groot2.monitor import StatusMonitor
 from placing_bt.groot2.options import DEFAULT_PORT
 from py_trees_btcpp import blackboard
-from py_trees_btcpp.nodes.control_base import add_post_tick_hook, remove_post_tick_hook
 from py_trees_btcpp.nodes.decorators import SubTreeNode
 
 POLL_MS = 100
@@ -354,7 +353,7 @@ class Groot2Server:
                     if position == BEFORE:
                         self.monitor.gate = self.pre_tick
                     else:
-                        add_post_tick_hook(self.monitor.post_tick)
+                        self.monitor.hold_after_tick(True)
             return
         with hook.wakeup:
             was_breakpoint = hook.mode == 0
@@ -371,7 +370,7 @@ class Groot2Server:
             if hook.position == BEFORE:
                 self.monitor.gate = None
             else:
-                remove_post_tick_hook(self.monitor.post_tick)
+                self.monitor.hold_after_tick(False)
 
     def unlock(self, uid: int, position: int, desired: str, remove: bool) -> bool:
         with self._lock:

@@ -59,7 +59,10 @@ def standard(cls: NodeType) -> NodeType:
 
 # --- SKIPPED and the wake-up signal --------------------------------------------------------
 PreTickHook = Callable[[Behaviour], "Status | None"]
-_pre_tick: list[PreTickHook] = []
+# Both replaced whole, never changed in place: another thread (the Groot2 server) may add or
+# remove one while a tick iterates them.
+_pre_tick: tuple[PreTickHook, ...] = ()
+_post_tick: tuple[PreTickHook, ...] = ()
 
 
 def add_pre_tick_hook(hook: PreTickHook) -> None:
@@ -67,17 +70,13 @@ def add_pre_tick_hook(hook: PreTickHook) -> None:
     pre-conditions let it tick (BT.CPP's ``setPreTickFunction``, for every node: the Groot2
     monitor and its breakpoints); SUCCESS or FAILURE from it stands for the node's tick, which
     then does not happen."""
-    _pre_tick.append(hook)
+    global _pre_tick
+    _pre_tick = (*_pre_tick, hook)
 
 
 def remove_pre_tick_hook(hook: PreTickHook) -> None:
-    if hook in _pre_tick:
-        _pre_tick.remove(hook)
-
-
-# Replaced whole, never changed in place: another thread (the Groot2 server) may add or remove
-# one while a tick iterates them.
-_post_tick: tuple[PreTickHook, ...] = ()
+    global _pre_tick
+    _pre_tick = tuple(other for other in _pre_tick if other != hook)
 
 
 def add_post_tick_hook(hook: PreTickHook) -> None:
@@ -214,6 +213,11 @@ class _Standard:
 
     PORTS: ClassVar[tuple[Port, ...]] = ()
     BUILTIN: ClassVar[bool] = True
+    # True for a node that may reset a child and tick it again within one tick of its own
+    # (Repeat, RetryUntilSuccessful): an observer then has to see that child before each of
+    # its ticks to report the reset in between (``add_pre_tick_hook``). A node with children
+    # that does not declare it is taken to do so.
+    TICKS_CHILD_AGAIN: ClassVar[bool] = False
     robot: Clock | None
     name: str
     feedback_message: str

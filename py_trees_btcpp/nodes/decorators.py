@@ -113,6 +113,7 @@ class _Loop(ControlDecorator):
 
     COUNT_PORT: ClassVar[str] = ""
     AGAIN_ON: ClassVar[Status] = Status.SUCCESS  # the child result that starts another attempt
+    TICKS_CHILD_AGAIN: ClassVar[bool] = True  # the next attempt within the same tick
 
     def __init__(self, name: str, child: Behaviour, bindings: Mapping[str, Binding] | None = None,
                  scope: str = "/") -> None:
