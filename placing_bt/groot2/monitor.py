@@ -134,6 +134,7 @@ class StatusMonitor:
         self._after_tick = False  # the post-tick hook is on
         self._attached = False
         self._hooked = False  # the pre-tick hook is on
+        self._scan_wide = False  # the next pre-tick looks for resets outside its scope too
         self._ticks_child_again = any(_ticks_child_again(node.behaviour)
                                       for node in layout.nodes)
 
@@ -187,6 +188,7 @@ class StatusMonitor:
         wanted = self._attached and (self._ticks_child_again or self._gate is not None
                                      or self._after_tick)
         if wanted and not self._hooked:
+            self._scan_wide = True
             add_pre_tick_hook(self.pre_tick)
         elif not wanted and self._hooked:
             remove_pre_tick_hook(self.pre_tick)
@@ -197,13 +199,17 @@ class StatusMonitor:
         facts = self._facts.get(id(behaviour))
         if facts is None:
             return None
-        uid, parent, around, _inside, enters, _child, _ancestors = facts
+        uid, parent, around, _inside, enters, _child, ancestors = facts
         status = self.status
         if parent is not None:  # the root's resets were swept after the last tick
+            if self._live:
+                if self._scan_wide:  # the first look since the hook came on mid-tick: the
+                    self._scan_wide = False  # visits before it may have left resets anywhere
+                    self._resets_outside(ancestors)
+                else:
+                    self._resets(around)
             if status[parent] == protocol.IDLE:
                 self._enter_ancestors(uid)
-            if self._live:
-                self._resets(around)
         gate = self._gate
         if gate is not None:
             replaced = gate(behaviour)
