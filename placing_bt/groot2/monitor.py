@@ -21,10 +21,11 @@ or a node that resets a child and ticks it again within one tick (Repeat, RetryU
 ``TICKS_CHILD_AGAIN``), whose reset no visit would see. Without it a visit reports, in this
 order, what was reset since the last call (anywhere: the control code that ran in between
 halted only nodes outside the ancestors it entered, whose subtrees were IDLE), the ancestors
-entered, then the node's result: the order the hook gives, with half the calls a tick.
+entered, then the node's result: the order the hook gives, with about half the calls.
 
-The resets are found among the few nodes not reported IDLE (``_live``), each scope to check
-being a range of the tree's post order: the monitor's cost does not grow with the tree.
+The resets are found among the few nodes not reported IDLE (``_live``; with the hook, within a
+range of the tree's post order), and a visit looks for them only when it reports something:
+the monitor's cost grows with the nodes not reported IDLE, not with the tree.
 
 The monitor never changes a node; ``listeners`` get ``(uid, previous, new, timestamp_us)``
 with statuses as BT.CPP's codes (``protocol``) and the time on the robot's clock.
