@@ -77,6 +77,7 @@ class SimServer:
             for part in ("arm", "torso", "gripper")}
         self._handovers = 0
         self._served = 0  # the last step request served (a repeated one is answered again)
+        self._refused = False  # the pause fault has refused a step (said once)
         self._handover_torso: float | None = None
         self.fault_active = False
         self.descending = False
@@ -147,12 +148,22 @@ class SimServer:
                 self._publish_all()
                 continue
             if self.fault == "pause" and self.fault_active:
-                continue  # answers no more: the client must notice by itself
+                self._refuse(request)  # answers no more: the client must notice by itself
+                continue
             if int(request.get("seq", 0)) <= self._served:
                 self._publish_all()  # a repeated request: its answer again
                 continue
             self._served = int(request.get("seq", 0))
             self.step(request)
+
+    def _refuse(self, request: dict[str, Any]) -> None:
+        """Say once that the pause has begun: a new step is asked for and not answered. The
+        client asks for it only after taking in every sample of the last answered one, so from
+        this line on nothing of the run is still on its way."""
+        seq = int(request.get("seq", 0))
+        if seq > self._served and not self._refused:
+            self._refused = True
+            self.note(f"fault pause: step {seq} not answered")
 
     def step(self, request: dict[str, Any]) -> None:
         # The process's CPU time (every thread) at each served step, for ``bench ros2``.

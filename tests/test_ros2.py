@@ -233,7 +233,9 @@ def test_server_killed_mid_descent_ends_in_a_clean_failure(serve: object, domain
     outcome: dict[str, Client] = {}
     thread = threading.Thread(target=lambda: outcome.update(c=run_client(domain, tmp_path)))
     thread.start()
-    server.wait_for("fault pause from")  # mid-descent, and it answers no more
+    # Mid-descent, once the client asks for a step the pause leaves unanswered: killed any
+    # earlier, the server could die half-way through publishing its last answer.
+    server.wait_for("not answered")
     os.kill(server.process.pid, signal.SIGKILL)
     server.process.wait(timeout=60)
     thread.join(timeout=RUN_TIMEOUT)
