@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 DEFAULT_PHYSICS = "reference"
+BASELINE_PHYSICS = "reference"  # what the other settings are measured against (bench)
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,9 @@ class PhysicsSettings:
     # from the analytic box's (docs/SIMULATION.md).
     solver_residual_threshold: float
     cone_friction: bool  # Bullet's friction cone; False: the two-direction pyramid
+    # True: the torso and arm follow their controllers kinematically and only the hand is a
+    # Bullet body (sim_world/arm.py, KinematicArm); merged_model does not apply then.
+    kinematic_arm: bool = False
 
 
 PHYSICS: dict[str, PhysicsSettings] = {
@@ -39,6 +43,9 @@ PHYSICS: dict[str, PhysicsSettings] = {
                                  solver_residual_threshold=1e-7, cone_friction=True),
     "fast": PhysicsSettings(name="fast", merged_model=True, solver_iterations=100,
                             solver_residual_threshold=1e-6, cone_friction=False),
+    "kinematic-arm": PhysicsSettings(name="kinematic-arm", merged_model=True,
+                                     solver_iterations=100, solver_residual_threshold=1e-6,
+                                     cone_friction=True, kinematic_arm=True),
 }
 
 

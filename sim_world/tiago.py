@@ -18,7 +18,7 @@ from importlib import metadata
 from pathlib import Path
 
 from placing_bt.output_files import cached_file
-from sim_world.urdf_merge import physics_model
+from sim_world.urdf_merge import physics_model, subtree
 
 FINGER_TRAVEL = 0.045  # m per finger
 PAD_SIZE = (0.095, 0.006, 0.095)  # foam: along approach, thickness, across
@@ -37,6 +37,10 @@ MOVING_JOINTS = ("torso_lift_joint", *(f"arm_{i}_joint" for i in range(1, 8)),
                  "gripper_left_finger_joint", "gripper_right_finger_joint")
 KEPT_FIXED_LINKS = ("gripper_link", "gripper_grasping_frame", "gripper_left_pad_link",
                     "gripper_right_pad_link")
+# The hand model (``hand_urdf``, the ``kinematic-arm`` physics): the wrist link and all it
+# carries, with only the fingers moving; the arm and torso are kinematic (sim_world/arm.py).
+HAND_ROOT = "arm_7_link"
+FINGER_JOINTS = ("gripper_left_finger_joint", "gripper_right_finger_joint")
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,16 @@ def robot_urdf(*, physics: bool = False, visuals: bool = True) -> Path:
     data = text.encode("utf-8")
     digest = hashlib.sha256(data).hexdigest()[:16]
     return cached_file(f"tiago_myrmex_{digest}.urdf", data)
+
+
+def hand_urdf(*, visuals: bool = True) -> Path:
+    """The hand alone, in the per-user cache like ``robot_urdf``: ``HAND_ROOT`` (its base link)
+    and everything below it, the fingers moving, fixed links merged but ``KEPT_FIXED_LINKS``."""
+    text = physics_model(subtree(build_urdf_text(), root=HAND_ROOT), movable=FINGER_JOINTS,
+                         keep=KEPT_FIXED_LINKS, visuals=visuals)
+    data = text.encode("utf-8")
+    digest = hashlib.sha256(data).hexdigest()[:16]
+    return cached_file(f"tiago_myrmex_hand_{digest}.urdf", data)
 
 
 def build_urdf_text(geometry: GripperGeometry = GripperGeometry()) -> str:

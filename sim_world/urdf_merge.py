@@ -37,6 +37,30 @@ def physics_model(text: str, *, movable: Collection[str], keep: Collection[str],
     return ET.tostring(root, encoding="unicode")
 
 
+def subtree(text: str, *, root: str) -> str:
+    """The URDF ``text`` cut to the link ``root`` and everything below it; ``root`` becomes
+    the model's base link (the joint that carried it is dropped)."""
+    tree = ET.fromstring(text)
+    below = {root}
+    joints = tree.findall("joint")
+    grew = True
+    while grew:
+        grew = False
+        for joint in joints:
+            if _parent(joint) in below and _child(joint) not in below:
+                below.add(_child(joint))
+                grew = True
+    if root not in {link.get("name") for link in tree.findall("link")}:
+        raise ValueError(f"the URDF has no link {root!r}")
+    for link in tree.findall("link"):
+        if link.get("name") not in below:
+            tree.remove(link)
+    for joint in joints:
+        if _parent(joint) not in below:
+            tree.remove(joint)
+    return ET.tostring(tree, encoding="unicode")
+
+
 def _mergeable(root: ET.Element, keep: Collection[str]) -> ET.Element | None:
     for joint in root.findall("joint"):
         if joint.get("type") == "fixed" and _child(joint) not in keep:

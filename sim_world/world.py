@@ -19,9 +19,10 @@ from pathlib import Path
 import numpy as np
 import pybullet
 
-from placing_bt.robot import ARM_JOINTS, TORSO_JOINT, JointLimits, Pose, Robot, TactileFrame
+from placing_bt.robot import ARM_JOINTS, TORSO_JOINT, Pose, Robot, TactileFrame
 from placing_bt.scene import TableBox
 from sim_world import tiago
+from sim_world.arm import KinematicArm, SimulatedArm
 from sim_world.contact_loads import gripper_wrench, pad_forces
 from sim_world.handover import (  # noqa: F401 - HandoverSpec/HandoverError/MAX_IN_HAND_DEG re-exported
     MAX_IN_HAND_DEG,
@@ -162,24 +163,28 @@ class SimWorld:
                                     solverResidualThreshold=settings.solver_residual_threshold,
                                     enableConeFriction=int(settings.cone_friction),
                                     deterministicOverlappingPairs=1)
-        model = (tiago.robot_urdf(physics=True, visuals=self._gui) if settings.merged_model
-                 else self._urdf)
-        self.robot_id = b.loadURDF(str(model), useFixedBase=True,
-                                   flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
+        if getattr(self, "arm", None) is not None:
+            self.arm.close()
+        if settings.kinematic_arm:
+            self.robot_id = b.loadURDF(str(tiago.hand_urdf(visuals=self._gui)),
+                                       useFixedBase=True,
+                                       flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
+        else:
+            model = (tiago.robot_urdf(physics=True, visuals=self._gui)
+                     if settings.merged_model else self._urdf)
+            self.robot_id = b.loadURDF(str(model), useFixedBase=True,
+                                       flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
         self._joint = {}
         self._link = {}
         for index in range(b.getNumJoints(self.robot_id)):
             info = b.getJointInfo(self.robot_id, index)
             self._joint[info[1].decode()] = index
             self._link[info[12].decode()] = index
-        self._arm = [self._joint[name] for name in ARM_JOINTS]
-        self._torso = self._joint[TORSO_JOINT]
         self._fingers = [self._joint["gripper_left_finger_joint"],
                          self._joint["gripper_right_finger_joint"]]
         self._pad_links = [self._link["gripper_left_pad_link"],
                            self._link["gripper_right_pad_link"]]
         self._grasp_link = self._link["gripper_grasping_frame"]
-        self._wrist_link = self._link["arm_7_link"]
         self._gripper_links = {self._link[name] for name in (
             "gripper_link", "gripper_left_finger_link", "gripper_right_finger_link",
             "gripper_left_pad_link", "gripper_right_pad_link")}
@@ -193,14 +198,15 @@ class SimWorld:
         # Disable the default velocity motors on every joint, then drive ours explicitly.
         for index in range(b.getNumJoints(self.robot_id)):
             b.setJointMotorControl2(self.robot_id, index, pybullet.VELOCITY_CONTROL, force=0)
-        lower, upper = [], []
-        for index in self._arm:
-            info = b.getJointInfo(self.robot_id, index)
-            lower.append(info[8])
-            upper.append(info[9])
-        self.arm_limits = JointLimits(np.array(lower), np.array(upper))
-        info = b.getJointInfo(self.robot_id, self._torso)
-        self.torso_limits = (info[8], info[9])
+        self.arm: SimulatedArm | KinematicArm
+        if settings.kinematic_arm:
+            self.arm = KinematicArm(bullet=b, hand=self.robot_id, dt=self.config.dt,
+                                    torso_max_velocity=self.config.torso_max_velocity)
+        else:
+            self.arm = SimulatedArm(bullet=b, robot=self.robot_id,
+                                    arm_max_force=self.config.arm_max_force,
+                                    torso_max_velocity=self.config.torso_max_velocity)
+        self.arm_limits, self.torso_limits = self.arm.arm_limits, self.arm.torso_limits
         self.table_id = self._build_table() if self.config.table.present else None
         first = next(iter(self.poses.values()))
         self.reset_configuration(first, opening=tiago.FINGER_TRAVEL)
@@ -229,12 +235,9 @@ class SimWorld:
 
     def reset_configuration(self, q: np.ndarray, opening: float) -> None:
         """Teleport torso + arm to ``q`` (8,) and the fingers to ``opening``, holding there."""
-        b = self.bullet
-        b.resetJointState(self.robot_id, self._torso, q[0])
-        for index, value in zip(self._arm, q[1:], strict=False):
-            b.resetJointState(self.robot_id, index, value)
+        self.arm.reset(np.asarray(q, dtype=float))
         for index in self._fingers:
-            b.resetJointState(self.robot_id, index, opening)
+            self.bullet.resetJointState(self.robot_id, index, opening)
         self.command_torso(float(q[0]))
         self.command_arm(q[1:])
         self.command_gripper(opening, force=50.0)
@@ -247,7 +250,9 @@ class SimWorld:
         """One physics step; samples the sensors on every 10 ms boundary."""
         if self._handover is not None:
             self._handover.before_step(self)
+        self.arm.before_step()
         self.bullet.stepSimulation()
+        self.arm.after_step()
         self._steps += 1
         if self._steps % self._steps_per_sample == 0:
             self._sample()
@@ -258,11 +263,10 @@ class SimWorld:
 
     # ------------------------------------------------------------------ proprioception
     def arm_positions(self) -> np.ndarray:
-        states = self.bullet.getJointStates(self.robot_id, self._arm)
-        return np.array([s[0] for s in states])
+        return self.arm.arm_positions()
 
     def torso_position(self) -> float:
-        return float(self.bullet.getJointState(self.robot_id, self._torso)[0])
+        return self.arm.torso_position()
 
     def configuration(self) -> np.ndarray:
         """Torso + 7 arm joints (8,), the IK's configuration vector."""
@@ -289,31 +293,24 @@ class SimWorld:
         return self.link_pose(self._grasp_link)
 
     def wrist_pose(self) -> Pose:
-        return self.link_pose(self._wrist_link)
+        return self.arm.wrist_pose()
 
     def joint_states(self) -> dict[str, float]:
         """Every movable joint's position, by name (for the recording's URDF animation)."""
-        names = [TORSO_JOINT, *ARM_JOINTS, "gripper_left_finger_joint",
-                 "gripper_right_finger_joint"]
-        states = self.bullet.getJointStates(self.robot_id, [self._joint[n] for n in names])
-        return {name: state[0] for name, state in zip(names, states, strict=False)}
+        fingers = self.bullet.getJointStates(self.robot_id, self._fingers)
+        return {TORSO_JOINT: self.torso_position(),
+                **dict(zip(ARM_JOINTS, self.arm_positions().tolist(), strict=True)),
+                **{name: state[0] for name, state in zip(tiago.FINGER_JOINTS, fingers,
+                                                        strict=True)}}
 
     # ------------------------------------------------------------------ commands
     def command_arm(self, positions: np.ndarray) -> None:
-        positions = np.clip(np.asarray(positions, dtype=float), self.arm_limits.lower,
-                            self.arm_limits.upper)
-        self.bullet.setJointMotorControlArray(
-            self.robot_id, self._arm, pybullet.POSITION_CONTROL, targetPositions=list(positions),
-            forces=[self.config.arm_max_force] * 7, positionGains=[0.3] * 7,
-            velocityGains=[1.0] * 7)
+        self.arm.command_arm(np.clip(np.asarray(positions, dtype=float), self.arm_limits.lower,
+                                     self.arm_limits.upper))
 
     def command_torso(self, position: float) -> None:
         position = float(np.clip(position, *self.torso_limits))
-        self._torso_target = position
-        self.bullet.setJointMotorControl2(self.robot_id, self._torso, pybullet.POSITION_CONTROL,
-                                          targetPosition=position, force=2000.0,
-                                          maxVelocity=self.config.torso_max_velocity,
-                                          positionGain=0.5, velocityGain=1.0)
+        self.arm.command_torso(position)
 
     def command_gripper(self, opening: float, force: float | None = None) -> None:
         force = self.config.grip_force if force is None else force
@@ -687,6 +684,7 @@ class SimWorld:
         return sorted(near, key=lambda item: item[1])
 
     def close(self) -> None:
+        self.arm.close()
         try:
             self.bullet.disconnect()
         except pybullet.error:

@@ -134,10 +134,14 @@ def test_bench_world_prints_its_ratios(capsys: pytest.CaptureFixture[str]) -> No
     assert float(re.search(rf"placing-like motion RTF:\s+{NUMBER}", out).group(1)) > 0
 
 
+@pytest.mark.parametrize("named", [[], ["kinematic-arm"]])
 def test_bench_world_compare_physics_prints_three_ratios(
-        capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "world", "--compare-physics", "--seconds", "0.2", "--pairs", "1"]) == 0
+        named: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "world", "--compare-physics", *named, "--seconds", "0.2",
+                 "--pairs", "1"]) == 0
     out = capsys.readouterr().out
+    compared = named[0] if named else "fast"
+    assert f"in lockstep chunks of 0.1 s, {compared} physics (reference physics):" in out, out
     for label in ("physics only", "with pads at 100 Hz", "placing-like motion"):
         found = re.search(rf"{label}:\s+{NUMBER} \(reference physics\s+{NUMBER}\) = {NUMBER} x"
                           rf"  \(by CPU time {NUMBER} x\)", out)
@@ -147,11 +151,12 @@ def test_bench_world_compare_physics_prints_three_ratios(
         assert ratio > 0
 
 
+@pytest.mark.parametrize("named", [[], ["kinematic-arm"]])
 def test_bench_episode_compare_physics_places_with_both(
-        capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "episode", "--compare-physics", "--pairs", "1"]) == 0
+        named: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "episode", "--compare-physics", *named, "--pairs", "1"]) == 0
     out = capsys.readouterr().out
-    for key in ("fast", "reference"):
+    for key in (named[0] if named else "fast", "reference"):
         assert re.search(rf"episode, {key} physics:\s+SUCCESS, {NUMBER} s simulated in {NUMBER} s "
                          rf"wall: real-time factor {NUMBER} \(physics {key}\)", out), out
     ratio = re.search(rf"episode real-time factor: {NUMBER} x the reference physics \(by CPU "
@@ -202,6 +207,16 @@ def test_bench_refuses_bad_options(args: list[str], capsys: pytest.CaptureFixtur
     err = capsys.readouterr().err
     assert exit_.value.code == 2 and "Traceback" not in err
     assert f"argument {args[2]}: {args[3]} is outside the allowed range" in err, err
+
+
+@pytest.mark.parametrize("name,why", [
+    ("nope", "unknown physics 'nope'; allowed: reference, fast, kinematic-arm"),
+    ("reference", "it is what the other settings are compared with")])
+def test_bench_refuses_physics_it_cannot_compare(name: str, why: str,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "world", "--compare-physics", name]) == 2
+    err = capsys.readouterr().err
+    assert f"--compare-physics {name}: {why}" in err and "Traceback" not in err
 
 
 def test_bench_refuses_to_compare_physics_where_nothing_is_simulated(

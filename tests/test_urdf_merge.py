@@ -10,7 +10,7 @@ import pybullet
 import pytest
 
 from sim_world import tiago
-from sim_world.urdf_merge import physics_model
+from sim_world.urdf_merge import physics_model, subtree
 from sim_world.world import SimWorld
 from sim_world.world_config import WorldConfig
 
@@ -75,13 +75,43 @@ def test_joints_outside_movable_become_fixed_and_kept_links_stay() -> None:
     assert [joint.get("name") for joint in root.findall("joint")] == ["ab"]
 
 
+def test_a_subtree_keeps_its_root_and_what_hangs_below() -> None:
+    root = ET.fromstring(subtree(TWO_BOXES, root="b"))
+    assert [link.get("name") for link in root.findall("link")] == ["b", "c"]
+    assert [joint.get("name") for joint in root.findall("joint")] == ["bc"]
+    leaf = ET.fromstring(subtree(TWO_BOXES, root="c"))
+    assert [link.get("name") for link in leaf.findall("link")] == ["c"]
+    assert not leaf.findall("joint")
+    with pytest.raises(ValueError, match="no link 'd'"):
+        subtree(TWO_BOXES, root="d")
+
+
+def test_the_hand_model_weighs_what_the_wrist_carries() -> None:
+    """The hand alone (the kinematic-arm physics) has the mass of every link of the full URDF
+    from arm_7_link down, and only the fingers move."""
+    full = ET.fromstring(tiago.build_urdf_text())
+    below = ET.fromstring(subtree(tiago.build_urdf_text(), root=tiago.HAND_ROOT))
+    names = {link.get("name") for link in below.findall("link")}
+    expected = sum(float(link.find("inertial/mass").get("value"))
+                   for link in full.findall("link") if link.get("name") in names)
+    hand = ET.fromstring(tiago.hand_urdf(visuals=False).read_text())
+    assert sum(float(link.find("inertial/mass").get("value"))
+               for link in hand.findall("link")) == pytest.approx(expected)
+    movable = [joint.get("name") for joint in hand.findall("joint")
+               if joint.get("type") != "fixed"]
+    assert movable == list(tiago.FINGER_JOINTS)
+    assert {link.get("name") for link in hand.findall("link")} == \
+        {tiago.HAND_ROOT, *tiago.KEPT_FIXED_LINKS, "gripper_left_finger_link",
+         "gripper_right_finger_link"}
+
+
 def _torso_links(world: SimWorld) -> list[int]:
     """The links the torso lift carries (every link below it)."""
     bullet, body = world.bullet, world.robot_id
 
     def below_torso(index: int) -> bool:
         while index != -1:
-            if index == world._torso:
+            if index == world._joint["torso_lift_joint"]:
                 return True
             index = bullet.getJointInfo(body, index)[16]
         return False

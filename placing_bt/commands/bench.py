@@ -4,14 +4,15 @@ world:   physics-only steps/s; steps/s with both pads sampled at 100 Hz; one tac
          against a bare ``rayTestBatch`` of the same 512 rays, on the default (realistic) and
          the ideal sensor profile, for a cylinder and a box; real-time factor of placing-like
          motion (arm + torso) with tactile on.
-         ``--compare-physics``: instead, the physics alone, with the pads and the placing-like
-         motion, each on the ``fast`` and on the ``reference`` physics settings
-         (sim_world/physics_settings.py), alternately in one run, and their ratios.
+         ``--compare-physics [NAME]``: instead, the physics alone, with the pads and the
+         placing-like motion, each on the physics settings NAME (default ``fast``) and on the
+         ``reference`` ones (sim_world/physics_settings.py), alternately in one run, and their
+         ratios.
 episode: a full oracle placing run of trees/place_cylinder.xml: real-time factor, the
          executive's share (ticking + blackboard) of the wall time, the 20-seed IK time, and
          the wall time with ``--record``, ``--groot`` (a client polling at 20 Hz) and
-         ``--btlog`` against without. ``--compare-physics``: instead, episodes on the ``fast``
-         and the ``reference`` physics alternately, and the ratio. ``--against REV``: instead,
+         ``--btlog`` against without. ``--compare-physics [NAME]``: instead, episodes on NAME
+         and on the ``reference`` physics alternately, and the ratio. ``--against REV``: instead,
          the episode on this source and on git revision REV's, alternately
          (``placing_bt.commands.bench_against``), and the ratio.
 trees:   loading a generated 16,000-node tree file (unnamed siblings, the loader's worst case)
@@ -172,7 +173,6 @@ def built_with(physics: str) -> Iterator[None]:
 
 
 CHUNK_SECONDS = 0.1  # simulated per timed chunk of --compare-physics
-COMPARED = ("fast", "reference")  # --compare-physics: the opt-in settings, then the default
 
 
 def _motion_chunk(world, start: tuple, seconds: float) -> None:
@@ -186,11 +186,14 @@ def _motion_chunk(world, start: tuple, seconds: float) -> None:
         world.advance(0.01)
 
 
-def _chunk_times(kind: str, seconds: float) -> dict[str, list]:
-    """Wall and CPU seconds of each chunk, the two physics in lockstep: chunk i of the fast
-    world, then chunk i of the reference world, so that load on the machine hits both alike."""
+def _chunk_times(kind: str, seconds: float, physics: str) -> dict[str, list]:
+    """Wall and CPU seconds of each chunk, the two physics in lockstep: chunk i of the world on
+    ``physics``, then chunk i of the reference world, so that load on the machine hits both
+    alike (keys: ``physics`` and ``BASELINE_PHYSICS``)."""
+    from sim_world.physics_settings import BASELINE_PHYSICS
+
     changes = {"sample_period": 1e9} if kind == "physics" else {}
-    worlds = {name: _world(physics=name, **changes) for name in COMPARED}
+    worlds = {name: _world(physics=name, **changes) for name in (physics, BASELINE_PHYSICS)}
     starts = {key: (w.arm_positions(), w.torso_position(), w.time()) for key, w in worlds.items()}
     times: dict[str, list] = {key: [] for key in worlds}
     for _ in range(max(1, round(seconds / CHUNK_SECONDS))):
@@ -207,38 +210,42 @@ def _chunk_times(kind: str, seconds: float) -> dict[str, list]:
     return times
 
 
-def bench_world_compare_physics(seconds: float, repeats: int) -> None:
-    """The fast physics against the reference physics in lockstep chunks of 0.1 s simulated:
+def bench_world_compare_physics(seconds: float, repeats: int, physics: str) -> None:
+    """The physics ``physics`` against the reference physics in lockstep chunks of 0.1 s simulated:
     the real-time factors from the median chunk, the ratio as the median of the chunks' ratios
     (by the wall clock, and by this process's CPU time, which other work on a loaded machine
     does not inflate)."""
+    from sim_world.physics_settings import BASELINE_PHYSICS
+
     labels = {"physics": "physics only", "pads": "with pads at 100 Hz",
               "motion": "placing-like motion"}
     print(f"real-time factors over {repeats} x {seconds:g} s simulated, in lockstep chunks of "
-          f"{CHUNK_SECONDS:g} s, fast physics (reference physics):")
+          f"{CHUNK_SECONDS:g} s, {physics} physics ({BASELINE_PHYSICS} physics):")
     for kind, label in labels.items():
-        times: dict[str, list] = {name: [] for name in COMPARED}
+        times: dict[str, list] = {name: [] for name in (physics, BASELINE_PHYSICS)}
         for _ in range(repeats):
-            for key, values in _chunk_times(kind, seconds).items():
+            for key, values in _chunk_times(kind, seconds, physics).items():
                 times[key].extend(values)
-        fast = CHUNK_SECONDS / statistics.median(t[0] for t in times["fast"])
-        reference = CHUNK_SECONDS / statistics.median(t[0] for t in times["reference"])
-        pairs = list(zip(times["fast"], times["reference"], strict=True))
+        compared = CHUNK_SECONDS / statistics.median(t[0] for t in times[physics])
+        reference = CHUNK_SECONDS / statistics.median(t[0] for t in times[BASELINE_PHYSICS])
+        pairs = list(zip(times[physics], times[BASELINE_PHYSICS], strict=True))
         wall = statistics.median(r[0] / f[0] for f, r in pairs)
         cpu = statistics.median(r[1] / max(f[1], 1e-9) for f, r in pairs)
-        print(f"{label + ':':<22} {fast:6.2f} (reference physics {reference:6.2f}) = "
+        print(f"{label + ':':<22} {compared:6.2f} ({BASELINE_PHYSICS} physics {reference:6.2f}) = "
               f"{wall:.2f} x  (by CPU time {cpu:.2f} x)")
 
 
-def bench_episode_compare_physics(pairs: int) -> None:
-    """Episodes on the fast and on the reference physics, alternately."""
+def bench_episode_compare_physics(pairs: int, physics: str) -> None:
+    """Episodes on the physics ``physics`` and on the reference physics, alternately."""
     from placing_bt.commands.trial import TrialSpec, run_trial
+    from sim_world.physics_settings import BASELINE_PHYSICS
 
+    compared = (physics, BASELINE_PHYSICS)
     specs = {name: TrialSpec(tree=TREES / "place_cylinder.xml",
-                             ports={"in_hand_deg": "30", "physics": name}) for name in COMPARED}
-    run_trial(specs["reference"])  # warm-up: imports, the IK model
-    runs: dict[str, list] = {name: [] for name in COMPARED}
-    cpu: dict[str, list[float]] = {name: [] for name in COMPARED}
+                             ports={"in_hand_deg": "30", "physics": name}) for name in compared}
+    run_trial(specs[BASELINE_PHYSICS])  # warm-up: imports, the IK model
+    runs: dict[str, list] = {name: [] for name in compared}
+    cpu: dict[str, list[float]] = {name: [] for name in compared}
 
     def episode(key: str) -> None:
         started = time.process_time()
@@ -247,19 +254,19 @@ def bench_episode_compare_physics(pairs: int) -> None:
         cpu[key].append(runs[key][-1].sim_time_s / (time.process_time() - started))
 
     for _ in range(pairs):  # alternate, so that load on the machine hits both alike
-        for key in COMPARED:
+        for key in compared:
             episode(key)
     best = {key: min(results, key=lambda r: r.wall_time_s) for key, results in runs.items()}
     for key, result in best.items():
         print(f"episode, {key + ' physics:':<18} {result.status}, {result.sim_time_s:.2f} s "
               f"simulated in {result.wall_time_s:.2f} s wall: real-time factor "
               f"{result.sim_time_s / result.wall_time_s:.2f} (physics {result.physics})")
-    fast, reference = best["fast"], best["reference"]
-    ratio = ((fast.sim_time_s / fast.wall_time_s)
+    chosen, reference = best[physics], best[BASELINE_PHYSICS]
+    ratio = ((chosen.sim_time_s / chosen.wall_time_s)
              / (reference.sim_time_s / reference.wall_time_s))
-    print(f"episode real-time factor: {ratio:.2f} x the reference physics (by CPU time "
-          f"{max(cpu['fast']) / max(cpu['reference']):.2f} x; best of {pairs} alternating "
-          "pairs)")
+    print(f"episode real-time factor: {ratio:.2f} x the {BASELINE_PHYSICS} physics (by CPU "
+          f"time {max(cpu[physics]) / max(cpu[BASELINE_PHYSICS]):.2f} x; best of {pairs} "
+          "alternating pairs)")
 
 
 def bench_episode(pairs: int = 3) -> None:
@@ -449,8 +456,9 @@ def bench_tree_scripting(loads: int = 150) -> None:
 
 
 def main(what: str, *, seconds: float = 10.0, pairs: int = 3,
-         against: str | None = None, compare_physics: bool = False) -> int:
-    """Run the benchmark ``what``; an interrupt ends it at once, with no figures."""
+         against: str | None = None, compare_physics: str | None = None) -> int:
+    """Run the benchmark ``what``; an interrupt ends it at once, with no figures
+    (``compare_physics``: the physics settings to compare with the reference ones)."""
     try:
         return _run(what, seconds=seconds, pairs=pairs, against=against,
                     compare_physics=compare_physics)
@@ -460,15 +468,15 @@ def main(what: str, *, seconds: float = 10.0, pairs: int = 3,
 
 
 def _run(what: str, *, seconds: float, pairs: int, against: str | None,
-         compare_physics: bool) -> int:
+         compare_physics: str | None) -> int:
     if what == "campaign":
         from placing_bt.commands.bench_campaign import bench_campaign
 
         return bench_campaign()
     if what == "world" and compare_physics:
-        bench_world_compare_physics(seconds, pairs)
+        bench_world_compare_physics(seconds, pairs, compare_physics)
     elif what == "episode" and compare_physics:
-        bench_episode_compare_physics(pairs)
+        bench_episode_compare_physics(pairs, compare_physics)
     elif what == "episode" and against:
         from placing_bt.commands.bench_against import episode_against
 

@@ -213,6 +213,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
         print(f"placing-bt bench: --compare-physics is for world and episode, not {args.what}",
               file=sys.stderr)
         return 2
+    if args.compare_physics is not None:
+        from sim_world.physics_settings import BASELINE_PHYSICS, physics_problem
+
+        problem = physics_problem(args.compare_physics)
+        if problem is None and args.compare_physics == BASELINE_PHYSICS:
+            problem = "it is what the other settings are compared with; choose another"
+        if problem is not None:
+            print(f"placing-bt bench: --compare-physics {args.compare_physics}: {problem}",
+                  file=sys.stderr)
+            return 2
     if args.against is not None and args.what not in ("trees", "episode"):
         print(f"placing-bt bench: --against is for trees and episode, not {args.what}",
               file=sys.stderr)
@@ -279,9 +289,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--against", metavar="REV",
                        help="trees, episode: also time this git revision's source, "
                             "alternately in child processes")
-    bench.add_argument("--compare-physics", action="store_true",
-                       help="world, episode: the fast physics settings against the reference "
-                            "(default) ones, alternately in one run; --pairs repeats")
+    bench.add_argument("--compare-physics", nargs="?", const="fast", metavar="NAME",
+                       help="world, episode: the physics settings NAME (default fast) against "
+                            "the reference ones, alternately in one run; --pairs repeats")
     bench.set_defaults(func=cmd_bench)
     # Feature commands register themselves here, one line each: module.add_subcommand(sub)
     inject.add_subcommand(sub)

@@ -1,0 +1,216 @@
+"""The torso and arm of the simulated TIAGo, as Bullet simulates them or as they are driven.
+
+The world reads the torso and the seven arm joints, commands them and reads the wrist through
+one of these two; the fingers, pads and gripper links are Bullet links of ``SimWorld.robot_id``
+either way.
+
+- ``SimulatedArm`` (physics ``reference`` and ``fast``): the joints are Bullet joints of the
+  robot, held by force-limited position motors.
+- ``KinematicArm`` (physics ``kinematic-arm``): the joints are not simulated. Each step they move
+  as Bullet's position motor moves a joint that reaches its target velocity (a stiff arm), and
+  the hand (``tiago.hand_urdf``: the wrist link and all it carries) is a free Bullet body driven
+  along their forward kinematics:
+
+  - the hand's base is fixed (Bullet never moves it and nothing it touches deflects it: the
+    arm does not yield); before each step it is given the velocity that takes it from the
+    wrist pose of the joints' positions to that of their next ones, which is what the contacts
+    see, and after the step it is put at the next pose;
+  - the forward kinematics come from a second, kinematics-only Bullet client holding the full
+    URDF (nothing there is simulated).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pybullet
+
+from placing_bt.robot import ARM_JOINTS, TORSO_JOINT, JointLimits, Pose
+from sim_world import tiago
+from sim_world.physics_client import PhysicsClient
+
+ARM_POSITION_GAIN = 0.3
+TORSO_POSITION_GAIN = 0.5
+TORSO_FORCE = 2000.0  # N: the torso motor of SimulatedArm
+
+
+def _pose(position: Any, orientation: Any, bullet: Any) -> Pose:
+    rotation = np.array(bullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+    return Pose(np.array(position, dtype=float), rotation)
+
+
+def _rotation_vector(goal: Any, start: Any) -> list[float]:
+    """The world-frame rotation vector (axis * angle, |angle| <= pi) taking the orientation
+    ``start`` to ``goal`` (quaternions x, y, z, w): of goal * start^-1."""
+    gx, gy, gz, gw = goal
+    sx, sy, sz, sw = -start[0], -start[1], -start[2], start[3]  # the conjugate
+    x = gw * sx + gx * sw + gy * sz - gz * sy
+    y = gw * sy - gx * sz + gy * sw + gz * sx
+    z = gw * sz + gx * sy - gy * sx + gz * sw
+    w = gw * sw - gx * sx - gy * sy - gz * sz
+    if w < 0.0:  # the shorter way round
+        x, y, z, w = -x, -y, -z, -w
+    sine = math.sqrt(x * x + y * y + z * z)
+    # Small angles: angle ~ 2 sin(angle / 2).
+    scale = 2.0 if sine < 1e-12 else 2.0 * math.atan2(sine, w) / sine
+    return [scale * x, scale * y, scale * z]
+
+
+def _joint_indices(bullet: Any, body: int) -> dict[str, int]:
+    return {bullet.getJointInfo(body, i)[1].decode(): i for i in range(bullet.getNumJoints(body))}
+
+
+def _limits(bullet: Any, body: int, joints: dict[str, int]) -> tuple[JointLimits,
+                                                                     tuple[float, float]]:
+    arm = [bullet.getJointInfo(body, joints[name]) for name in ARM_JOINTS]
+    torso = bullet.getJointInfo(body, joints[TORSO_JOINT])
+    return (JointLimits(np.array([i[8] for i in arm]), np.array([i[9] for i in arm])),
+            (torso[8], torso[9]))
+
+
+class SimulatedArm:
+    """Torso and arm as Bullet joints of the robot body, under position motors."""
+
+    def __init__(self, *, bullet: PhysicsClient, robot: int, arm_max_force: float,
+                 torso_max_velocity: float) -> None:
+        self._bullet, self._robot = bullet, robot
+        joints = _joint_indices(bullet, robot)
+        self._arm = [joints[name] for name in ARM_JOINTS]
+        self._torso = joints[TORSO_JOINT]
+        self._wrist = joints["arm_7_joint"]  # arm_7_link is that joint's child link
+        self._arm_max_force, self._torso_max_velocity = arm_max_force, torso_max_velocity
+        self.arm_limits, self.torso_limits = _limits(bullet, robot, joints)
+
+    def before_step(self) -> None:
+        """Bullet moves these joints itself."""
+
+    def after_step(self) -> None:
+        """Bullet moved these joints itself."""
+
+    def close(self) -> None:
+        """Nothing of its own to release."""
+
+    def arm_positions(self) -> np.ndarray:
+        return np.array([s[0] for s in self._bullet.getJointStates(self._robot, self._arm)])
+
+    def torso_position(self) -> float:
+        return float(self._bullet.getJointState(self._robot, self._torso)[0])
+
+    def wrist_pose(self) -> Pose:
+        state = self._bullet.getLinkState(self._robot, self._wrist, computeForwardKinematics=True)
+        return _pose(state[4], state[5], self._bullet)
+
+    def reset(self, q: np.ndarray) -> None:
+        self._bullet.resetJointState(self._robot, self._torso, q[0])
+        for index, value in zip(self._arm, q[1:], strict=True):
+            self._bullet.resetJointState(self._robot, index, value)
+
+    def command_arm(self, positions: np.ndarray) -> None:
+        self._bullet.setJointMotorControlArray(
+            self._robot, self._arm, pybullet.POSITION_CONTROL, targetPositions=list(positions),
+            forces=[self._arm_max_force] * 7, positionGains=[ARM_POSITION_GAIN] * 7,
+            velocityGains=[1.0] * 7)
+
+    def command_torso(self, position: float) -> None:
+        self._bullet.setJointMotorControl2(self._robot, self._torso, pybullet.POSITION_CONTROL,
+                                           targetPosition=position, force=TORSO_FORCE,
+                                           maxVelocity=self._torso_max_velocity,
+                                           positionGain=TORSO_POSITION_GAIN, velocityGain=1.0)
+
+
+class KinematicArm:
+    """Torso and arm that follow their position controllers exactly, carrying the hand body.
+
+    Rules:
+    - a joint's next position is ``q + gain * (target - q)`` (Bullet's position motor with
+      velocity gain 1, which reaches the velocity it asks for); the torso's step is capped at
+      ``torso_max_velocity * dt``; positions stay inside the joint limits;
+    - during a step the hand's base moves at the velocity that takes it from the wrist pose of
+      the joints' positions to that of their next ones (what it touches sees that motion);
+      after the step it is at the next pose exactly, and the joints at their next positions;
+    - ``reset`` puts the joints and the hand there at rest.
+    """
+
+    def __init__(self, *, bullet: PhysicsClient, hand: int, dt: float,
+                 torso_max_velocity: float) -> None:
+        self._bullet, self._hand, self._rate = bullet, hand, 1.0 / dt
+        self._torso_step = torso_max_velocity * dt
+        self._fk = PhysicsClient(connection_mode=pybullet.DIRECT)
+        self._fk_robot = self._fk.loadURDF(str(tiago.robot_urdf(physics=True, visuals=False)),
+                                           useFixedBase=True)
+        joints = _joint_indices(self._fk, self._fk_robot)
+        self._fk_joints = [joints[TORSO_JOINT], *(joints[name] for name in ARM_JOINTS)]
+        self._fk_wrist = joints["arm_7_joint"]
+        self.arm_limits, self.torso_limits = _limits(self._fk, self._fk_robot, joints)
+        self._lower = np.concatenate([[self.torso_limits[0]], self.arm_limits.lower])
+        self._upper = np.concatenate([[self.torso_limits[1]], self.arm_limits.upper])
+        inertial = bullet.getDynamicsInfo(hand, -1)[3:5]
+        self._inertial = (list(inertial[0]), list(inertial[1]))
+        self._q = np.zeros(8)
+        self._target = np.zeros(8)
+        self._pose = self._base_pose(self._q)
+        self._next: tuple[np.ndarray, tuple[list[float], list[float]]] | None = None
+
+    # ------------------------------------------------------------------ the joints
+    def arm_positions(self) -> np.ndarray:
+        return self._q[1:].copy()
+
+    def torso_position(self) -> float:
+        return float(self._q[0])
+
+    def command_arm(self, positions: np.ndarray) -> None:
+        self._target[1:] = positions
+
+    def command_torso(self, position: float) -> None:
+        self._target[0] = position
+
+    def reset(self, q: np.ndarray) -> None:
+        self._q = np.clip(np.asarray(q, dtype=float), self._lower, self._upper)
+        self._target = self._q.copy()
+        self._pose = self._base_pose(self._q)
+        self._bullet.resetBasePositionAndOrientation(self._hand, *self._pose)
+        self._bullet.resetBaseVelocity(self._hand, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+
+    def before_step(self) -> None:
+        step = self._target - self._q
+        step[1:] *= ARM_POSITION_GAIN
+        step[0] = min(max(TORSO_POSITION_GAIN * step[0], -self._torso_step), self._torso_step)
+        # np.minimum/np.maximum: np.clip's result at several times the cost on 8 values.
+        q = np.minimum(np.maximum(self._q + step, self._lower), self._upper)
+        if not step.any():  # at rest: the same pose, no motion
+            self._next = None
+            self._bullet.resetBaseVelocity(self._hand, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+            return
+        pose = self._base_pose(q)
+        linear = [(b - a) * self._rate for a, b in zip(self._pose[0], pose[0], strict=True)]
+        angular = [v * self._rate for v in _rotation_vector(pose[1], self._pose[1])]
+        self._bullet.resetBaseVelocity(self._hand, linear, angular)
+        self._next = (q, pose)
+
+    def after_step(self) -> None:
+        if self._next is None:
+            return
+        self._q, self._pose = self._next
+        self._next = None
+        # A fixed base is not moved by the step: put it where the joints now hold it.
+        self._bullet.resetBasePositionAndOrientation(self._hand, *self._pose)
+
+    # ------------------------------------------------------------------ the wrist
+    def wrist_pose(self) -> Pose:
+        inverse = self._bullet.invertTransform(*self._inertial)
+        frame = self._bullet.multiplyTransforms(*self._pose, *inverse)
+        return _pose(frame[0], frame[1], self._bullet)
+
+    def _base_pose(self, q: np.ndarray) -> tuple[list[float], list[float]]:
+        """The hand base's (inertial frame's) world pose for joint positions ``q`` (8,)."""
+        self._fk.resetJointStatesMultiDof(self._fk_robot, self._fk_joints,
+                                          [[float(value)] for value in q])
+        state = self._fk.getLinkState(self._fk_robot, self._fk_wrist,
+                                      computeForwardKinematics=True)
+        position, orientation = self._fk.multiplyTransforms(state[4], state[5], *self._inertial)
+        return list(position), list(orientation)
+
+    def close(self) -> None:
+        self._fk.disconnect()
