@@ -34,6 +34,10 @@ from sim_world.physics_client import PhysicsClient
 ARM_POSITION_GAIN = 0.3
 TORSO_POSITION_GAIN = 0.5
 TORSO_FORCE = 2000.0  # N: the torso motor of SimulatedArm
+# A kinematic joint this close to its target (rad or m) is there: the motor law only approaches
+# a target, and the hand's pose would be recomputed every step for motions far below Bullet's
+# single-precision link poses (~1e-7 m).
+ARRIVED = 1e-9
 
 
 def _pose(position: Any, orientation: Any, bullet: Any) -> Pose:
@@ -126,7 +130,8 @@ class KinematicArm:
     Rules:
     - a joint's next position is ``q + gain * (target - q)`` (Bullet's position motor with
       velocity gain 1, which reaches the velocity it asks for); the torso's step is capped at
-      ``torso_max_velocity * dt``; positions stay inside the joint limits;
+      ``torso_max_velocity * dt``; positions stay inside the joint limits; every joint within
+      ``ARRIVED`` of its target is put there and the arm is at rest;
     - during a step the hand's base moves at the velocity that takes it from the wrist pose of
       the joints' positions to that of their next ones (what it touches sees that motion);
       after the step it is at the next pose exactly, and the joints at their next positions;
@@ -174,12 +179,18 @@ class KinematicArm:
         self._bullet.resetBaseVelocity(self._hand, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
 
     def before_step(self) -> None:
-        step = self._target - self._q
+        error = self._target - self._q
+        if np.abs(error).max() < ARRIVED:  # there: at rest, the same pose
+            self._q = self._target.copy()
+            self._next = None
+            self._bullet.resetBaseVelocity(self._hand, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+            return
+        step = error
         step[1:] *= ARM_POSITION_GAIN
         step[0] = min(max(TORSO_POSITION_GAIN * step[0], -self._torso_step), self._torso_step)
         # np.minimum/np.maximum: np.clip's result at several times the cost on 8 values.
         q = np.minimum(np.maximum(self._q + step, self._lower), self._upper)
-        if not step.any():  # at rest: the same pose, no motion
+        if not (q - self._q).any():  # held at a limit: no motion
             self._next = None
             self._bullet.resetBaseVelocity(self._hand, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
             return

@@ -1,4 +1,5 @@
-"""Named physics settings of the simulated world: ``reference`` (the default) and ``fast``.
+"""Named physics settings of the simulated world: ``reference`` (the default), ``fast`` and
+``kinematic-arm``.
 
 - ``reference``: the full TIAGo URDF, up to 100 solver iterations with Bullet's default
   residual threshold (1e-7), Bullet's friction cone. Every published table was measured with
@@ -7,6 +8,10 @@
   solver stopping at a residual of 1e-6, two-direction pyramid friction. Faster
   (docs/SIMULATION.md, "Physics settings and their speed"); opt-in until the tables are re-run
   on it.
+- ``kinematic-arm``: the torso and the arm follow their position controllers kinematically and
+  only the hand is a Bullet body (sim_world/arm.py), the solver stopping at a residual of 1e-6,
+  Bullet's friction cone. Faster than ``fast`` and passing every check ``fast`` fails
+  (docs/SIMULATION.md); opt-in.
 
 Settings are chosen per run the way the sensor profile is: the ``physics`` port of
 ``SimHandover`` (the place trees declare it as a root port, so ``placing-bt run ... --set

@@ -107,11 +107,12 @@ def test_statistics_on_synthetic_images() -> None:
 
 
 @pytest.mark.parametrize(("seed", "count", "physics"),
-                         [(0, 3, "reference"), (17, 6, "fast"), (23, 6, "fast")])
+                         [(0, 3, "reference"), (17, 6, "fast"), (23, 6, "fast"),
+                          (17, 6, "kinematic-arm"), (23, 6, "kinematic-arm")])
 def test_realistic_profile_lands_in_the_real_ranges(seed: int, count: int, physics: str) -> None:
     """A few simulated grasps per training object (lean): every image statistic of
     real-myrmex inside the real range, and the reading drops at table contact. Seeds 17 and
-    23 are the ones the fast physics settings are checked at (docs/SIMULATION.md, 20 grasps
+    23 are the ones the other physics settings are checked at (docs/SIMULATION.md, 20 grasps
     each); here 6 grasps each, as 3 at seed 17 put the cuboid's row share at the range's edge."""
     grasps = [calibration.simulate_grasp(name=name, index=index, seed=seed, sensor="realistic",
                                          contact=index == 0, physics=physics)

@@ -23,7 +23,7 @@
       <input_port name="arm_pose" type="str" default="0">placing arm pose (name or index)</input_port>
       <input_port name="seed" type="int" default="0">sensor noise seed of the trial</input_port>
       <input_port name="sensor" type="str" default="realistic">sensor-and-grasp profile: realistic or ideal (docs/SENSOR_MODEL.md)</input_port>
-      <input_port name="physics" type="str" default="reference">physics settings: reference (every published table) or fast (opt-in; docs/SIMULATION.md)</input_port>
+      <input_port name="physics" type="str" default="reference">physics settings: reference (every published table), fast or kinematic-arm (opt-in; docs/SIMULATION.md)</input_port>
       <input_port name="method" type="str" default="placenet-tactile">estimator (oracle: motion capture, the upper bound)</input_port>
       <input_port name="weights" type="str" default="shipped">weights file for placenet-*</input_port>
       <input_port name="detector" type="str" default="tactile">contact detector: tactile or ft</input_port>
