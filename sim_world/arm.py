@@ -11,10 +11,11 @@ either way.
   the hand (``tiago.hand_urdf``: the wrist link and all it carries) is a free Bullet body driven
   along their forward kinematics:
 
-  - the hand's base is fixed (Bullet never moves it and nothing it touches deflects it: the
-    arm does not yield); before each step it is given the velocity that takes it from the
-    wrist pose of the joints' positions to that of their next ones, which is what the contacts
-    see, and after the step it is put at the next pose;
+  - before each step the hand's base is given the velocity that takes it from where it is to
+    the wrist pose of the joints' next positions, and its weight is carried by an upward force;
+    within the step it moves as a free body of ``HAND_MASS``, so what it touches yields it by
+    a fraction of a millimetre and the next step pulls it back (a stiff position-controlled
+    arm);
   - the forward kinematics come from a second, kinematics-only Bullet client holding the full
     URDF (nothing there is simulated).
 """
@@ -38,6 +39,11 @@ TORSO_FORCE = 2000.0  # N: the torso motor of SimulatedArm
 # a target, and the hand's pose would be recomputed every step for motions far below Bullet's
 # single-precision link poses (~1e-7 m).
 ARRIVED = 1e-9
+# The mass the hand's contacts push against within a step (its own inertia scaled to it). The
+# arm's reflected inertia is of this order; a hand of infinite mass (a fixed base moved along
+# the kinematics) let light objects wedged between a pad and the table blow up the solver.
+HAND_MASS = 10.0  # kg
+GRAVITY = 9.81
 
 
 def _pose(position: Any, orientation: Any, bullet: Any) -> Pose:
@@ -131,10 +137,12 @@ class KinematicArm:
     - a joint's next position is ``q + gain * (target - q)`` (Bullet's position motor with
       velocity gain 1, which reaches the velocity it asks for); the torso's step is capped at
       ``torso_max_velocity * dt``; positions stay inside the joint limits; every joint within
-      ``ARRIVED`` of its target is put there and the arm is at rest;
-    - during a step the hand's base moves at the velocity that takes it from the wrist pose of
-      the joints' positions to that of their next ones (what it touches sees that motion);
-      after the step it is at the next pose exactly, and the joints at their next positions;
+      ``ARRIVED`` of its target is put there;
+    - before each step the hand's base is given the velocity that takes it, in that step, from
+      where it is to the wrist pose of the joints' next positions, and an upward force equal to
+      the hand's weight (the arm carries it);
+    - within the step, what the hand touches moves it as a body of ``HAND_MASS`` (the arm does
+      not yield beyond that: a 100 N push deflects the hand by 0.25 mm);
     - ``reset`` puts the joints and the hand there at rest.
     """
 
@@ -151,12 +159,17 @@ class KinematicArm:
         self.arm_limits, self.torso_limits = _limits(self._fk, self._fk_robot, joints)
         self._lower = np.concatenate([[self.torso_limits[0]], self.arm_limits.lower])
         self._upper = np.concatenate([[self.torso_limits[1]], self.arm_limits.upper])
-        inertial = bullet.getDynamicsInfo(hand, -1)[3:5]
-        self._inertial = (list(inertial[0]), list(inertial[1]))
+        mass, _, inertia, position, orientation = bullet.getDynamicsInfo(hand, -1)[:5]
+        self._inertial = (list(position), list(orientation))
+        scale = HAND_MASS / mass  # the inertia scaled with the mass: the same radii of gyration
+        bullet.changeDynamics(hand, -1, mass=HAND_MASS,
+                              localInertiaDiagonal=[scale * value for value in inertia])
+        fingers = sum(bullet.getDynamicsInfo(hand, link)[0]
+                      for link in range(bullet.getNumJoints(hand)))
+        self._weight = [0.0, 0.0, GRAVITY * (HAND_MASS + fingers)]
         self._q = np.zeros(8)
         self._target = np.zeros(8)
-        self._pose = self._base_pose(self._q)
-        self._next: tuple[np.ndarray, tuple[list[float], list[float]]] | None = None
+        self._goal = self._base_pose(self._q)
 
     # ------------------------------------------------------------------ the joints
     def arm_positions(self) -> np.ndarray:
@@ -174,44 +187,44 @@ class KinematicArm:
     def reset(self, q: np.ndarray) -> None:
         self._q = np.clip(np.asarray(q, dtype=float), self._lower, self._upper)
         self._target = self._q.copy()
-        self._pose = self._base_pose(self._q)
-        self._bullet.resetBasePositionAndOrientation(self._hand, *self._pose)
+        self._goal = self._base_pose(self._q)
+        self._bullet.resetBasePositionAndOrientation(self._hand, *self._goal)
         self._bullet.resetBaseVelocity(self._hand, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
 
     def before_step(self) -> None:
+        self._move_joints()
+        bullet, hand = self._bullet, self._hand
+        position, orientation = bullet.getBasePositionAndOrientation(hand)
+        goal, goal_orientation = self._goal
+        rate = self._rate
+        linear = [(g - p) * rate for g, p in zip(goal, position, strict=True)]
+        angular = [v * rate for v in _rotation_vector(goal_orientation, orientation)]
+        bullet.resetBaseVelocity(hand, linear, angular)
+        bullet.applyExternalForce(hand, -1, self._weight, position, pybullet.WORLD_FRAME)
+
+    def after_step(self) -> None:
+        """The hand moved itself."""
+
+    def _move_joints(self) -> None:
+        """The joints' next positions, and the hand's goal pose when they moved."""
         error = self._target - self._q
-        if np.abs(error).max() < ARRIVED:  # there: at rest, the same pose
+        if np.abs(error).max() < ARRIVED:  # there: nothing moves
             self._q = self._target.copy()
-            self._next = None
-            self._bullet.resetBaseVelocity(self._hand, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
             return
         step = error
         step[1:] *= ARM_POSITION_GAIN
         step[0] = min(max(TORSO_POSITION_GAIN * step[0], -self._torso_step), self._torso_step)
         # np.minimum/np.maximum: np.clip's result at several times the cost on 8 values.
         q = np.minimum(np.maximum(self._q + step, self._lower), self._upper)
-        if not (q - self._q).any():  # held at a limit: no motion
-            self._next = None
-            self._bullet.resetBaseVelocity(self._hand, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
-            return
-        pose = self._base_pose(q)
-        linear = [(b - a) * self._rate for a, b in zip(self._pose[0], pose[0], strict=True)]
-        angular = [v * self._rate for v in _rotation_vector(pose[1], self._pose[1])]
-        self._bullet.resetBaseVelocity(self._hand, linear, angular)
-        self._next = (q, pose)
-
-    def after_step(self) -> None:
-        if self._next is None:
-            return
-        self._q, self._pose = self._next
-        self._next = None
-        # A fixed base is not moved by the step: put it where the joints now hold it.
-        self._bullet.resetBasePositionAndOrientation(self._hand, *self._pose)
+        if (q - self._q).any():  # not held at a limit
+            self._q = q
+            self._goal = self._base_pose(q)
 
     # ------------------------------------------------------------------ the wrist
     def wrist_pose(self) -> Pose:
+        position, orientation = self._bullet.getBasePositionAndOrientation(self._hand)
         inverse = self._bullet.invertTransform(*self._inertial)
-        frame = self._bullet.multiplyTransforms(*self._pose, *inverse)
+        frame = self._bullet.multiplyTransforms(position, orientation, *inverse)
         return _pose(frame[0], frame[1], self._bullet)
 
     def _base_pose(self, q: np.ndarray) -> tuple[list[float], list[float]]:

@@ -167,7 +167,6 @@ class SimWorld:
             self.arm.close()
         if settings.kinematic_arm:
             self.robot_id = b.loadURDF(str(tiago.hand_urdf(visuals=self._gui)),
-                                       useFixedBase=True,
                                        flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
         else:
             model = (tiago.robot_urdf(physics=True, visuals=self._gui)

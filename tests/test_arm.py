@@ -4,6 +4,7 @@ simulated one, and the hand it carries."""
 from __future__ import annotations
 
 import numpy as np
+import pybullet
 import pytest
 
 from placing_bt.kinematics import rotation_angle
@@ -13,9 +14,11 @@ from sim_world.world import HandoverSpec, SimWorld
 from sim_world.world_config import WorldConfig
 
 KINEMATIC = "kinematic-arm"
-# The same motion on both arms (unloaded): measured 8e-6 rad and 2e-6 m apart at most.
+# The same motion on both arms (unloaded): the joints measured 8e-6 rad apart at most, the
+# grasp frames 2e-5 m (the hand follows its goal pose a step behind while it accelerates).
 TRACKING_RAD = 1e-4
-TRACKING_M = 2e-5
+TRACKING_M = 1e-4
+HELD_M = 2e-4  # a hand holding an object, at rest, from its joints' pose: measured 5e-5 m
 
 
 def worlds() -> dict[str, SimWorld]:
@@ -27,6 +30,26 @@ def wave(world: SimWorld, q0: np.ndarray, s: float) -> None:
     """A placing-like motion of every arm joint that moves the wrist, and of the torso."""
     world.command_arm(q0[1:] + 0.4 * np.sin(np.pi * s) * np.array([0.2, 0.1, 0, 0.3, 0, 0.5, 1]))
     world.command_torso(q0[0] - 0.05 * np.sin(np.pi * s))
+
+
+def test_a_push_on_the_hand_yields_it_by_a_fraction_of_a_millimetre() -> None:
+    """The arm is stiff, not rigid: 100 N down on the grasp frame moves it by less than 0.5 mm,
+    and it returns when the push ends."""
+    world = SimWorld(seed=0, config=WorldConfig(physics=KINEMATIC))
+    try:
+        world.advance(0.2)
+        start = world.gripper_pose().position
+        for _ in range(100):
+            world.bullet.applyExternalForce(world.robot_id, world._grasp_link, [0, 0, -100.0],
+                                            list(world.gripper_pose().position),
+                                            pybullet.WORLD_FRAME)
+            world.step()
+        pushed = world.gripper_pose().position
+        assert 0.0 < start[2] - pushed[2] < 5e-4
+        world.advance(0.2)
+        assert np.abs(world.gripper_pose().position - start).max() < 1e-6
+    finally:
+        world.close()
 
 
 def test_the_kinematic_world_simulates_the_hand_alone() -> None:
@@ -126,8 +149,28 @@ def test_the_moving_hand_carries_its_object_and_stays_on_its_joints() -> None:
         try:
             reference.reset_configuration(world.configuration(), opening=0.02)
             np.testing.assert_allclose(world.gripper_pose().position,
-                                       reference.gripper_pose().position, atol=1e-6)
+                                       reference.gripper_pose().position, atol=HELD_M)
         finally:
             reference.close()
     finally:
         world.close()
+
+
+def test_same_seed_same_kinematic_run() -> None:
+    """Deterministic: two kinematic-arm worlds of one seed give the same frames, wrenches
+    and hand poses through a handover and a motion, to the bit."""
+    runs = []
+    for _ in range(2):
+        world = SimWorld(seed=3, config=WorldConfig(physics=KINEMATIC))
+        try:
+            world.handover(HandoverSpec(object="cuboid", in_hand_deg=-20.0, arm_pose=2, seed=3))
+            q0, trace = world.configuration(), []
+            for k in range(100):
+                wave(world, q0, k / 300)
+                world.advance(0.01)
+                trace.append(np.concatenate([world.tactile().raw.ravel(), world.wrench(),
+                                             world.gripper_pose().position]))
+            runs.append(np.array(trace))
+        finally:
+            world.close()
+    assert np.array_equal(runs[0], runs[1])

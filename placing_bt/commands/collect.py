@@ -10,8 +10,8 @@ profile (default ``realistic``); its handover offsets are centred on the profile
 its tilts and pad misalignments are drawn per sample as in a trial. ``--size-scale``,
 ``--mass-scale``, ``--friction-scale`` and ``--com-shift`` vary the training objects per sample
 (domain randomisation: shapes and dynamics beyond the two catalogued objects). ``--physics``
-picks the physics settings (default ``reference``; the meta names ``fast`` when chosen, and a
-dataset without a ``physics`` key is reference).
+picks the physics settings (default ``reference``; the meta names any other settings chosen,
+and a dataset without a ``physics`` key is reference).
 
 Every sample gets a fresh world and its own seed derived from (seed, index), so the dataset
 is the same for a seed whatever the number of ``--workers`` or the executor (``--executor
