@@ -16,8 +16,8 @@ either way.
     within the step it moves as a free body of ``HAND_MASS``, so what it touches yields it by
     a fraction of a millimetre and the next step pulls it back (a stiff position-controlled
     arm);
-  - the forward kinematics come from a second, kinematics-only Bullet client holding the full
-    URDF (nothing there is simulated).
+  - the forward kinematics come from a second, kinematics-only Bullet client holding the
+    merged TIAGo (nothing there is simulated).
 """
 
 from __future__ import annotations
@@ -39,9 +39,10 @@ TORSO_FORCE = 2000.0  # N: the torso motor of SimulatedArm
 # a target, and the hand's pose would be recomputed every step for motions far below Bullet's
 # single-precision link poses (~1e-7 m).
 ARRIVED = 1e-9
-# The mass the hand's contacts push against within a step (its own inertia scaled to it). The
-# arm's reflected inertia is of this order; a hand of infinite mass (a fixed base moved along
-# the kinematics) let light objects wedged between a pad and the table blow up the solver.
+# The mass the hand's contacts push against within a step (its own inertia scaled to it). A
+# hand of infinite mass (a fixed base moved along the kinematics) let light objects wedged
+# between a pad and the table blow up the solver; heavier hands blunt the lightest object's
+# table-contact cue, which 10 kg keeps as on reference (docs/SIMULATION.md, "The hand alone").
 HAND_MASS = 10.0  # kg
 GRAVITY = 9.81
 

@@ -140,7 +140,8 @@ def test_table_contact_changes_the_images_well_over_the_noise(world: SimWorld, n
     assert change > 0.01
 
 
-def test_mesh_object_cast_rays_give_the_analytic_image(tmp_path) -> None:
+@pytest.mark.parametrize("physics", ["reference", "kinematic-arm"])
+def test_mesh_object_cast_rays_give_the_analytic_image(tmp_path, physics: str) -> None:
     """A mesh box (rays per taxel) presses the same image as the analytic box (signed distance)."""
     write_box_mesh(tmp_path / "box.obj", (0.05, 0.05, 0.15))
     (tmp_path / "mesh.toml").write_text(
@@ -149,7 +150,7 @@ def test_mesh_object_cast_rays_give_the_analytic_image(tmp_path) -> None:
     catalogue = load_catalogue([tmp_path / "mesh.toml"])
     images = {}
     for name in ("cuboid", "mesh_cuboid"):
-        world = SimWorld(seed=5, catalogue=catalogue)
+        world = SimWorld(seed=5, catalogue=catalogue, config=WorldConfig(physics=physics))
         world.handover(HandoverSpec(sensor="ideal", object=name, in_hand_deg=20.0,
                                     arm_pose=0, seed=5))
         images[name] = merged(mean_frames(world))

@@ -25,14 +25,32 @@ def rotation_deg(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip((np.trace(a.T @ b) - 1) / 2, -1, 1))))
 
 
-@pytest.mark.parametrize("name,angle,pose", [("cylinder", -40.0, 0), ("cylinder", 40.0, 1),
-                                             ("cuboid", 30.0, 2), ("cuboid", -60.0, 0),
-                                             ("pringles", 20.0, 3), ("tabasco", -30.0, 4),
-                                             ("glue_bottle", 30.0, 1), ("mallow_pop", 20.0, 1),
-                                             ("cheez_it", 25.0, 0), ("shampoo", -35.0, 3),
-                                             ("lipstick", 40.0, 4), ("tabasco", 45.0, 2)])
+GRASP_HOLDS = [("cylinder", -40.0, 0), ("cylinder", 40.0, 1), ("cuboid", 30.0, 2),
+               ("cuboid", -60.0, 0), ("pringles", 20.0, 3), ("tabasco", -30.0, 4),
+               ("glue_bottle", 30.0, 1), ("mallow_pop", 20.0, 1), ("cheez_it", 25.0, 0),
+               ("shampoo", -35.0, 3), ("lipstick", 40.0, 4), ("tabasco", 45.0, 2)]
+
+
+@pytest.fixture(scope="module")
+def kinematic_world() -> SimWorld:
+    sim = SimWorld(seed=0, config=WorldConfig(physics="kinematic-arm"))
+    yield sim
+    sim.close()
+
+
+@pytest.mark.parametrize("name,angle,pose", GRASP_HOLDS)
 def test_grasp_holds_during_placing_motions(world: SimWorld, name: str, angle: float,
                                             pose: int) -> None:
+    _placing_motions_hold(world, name, angle, pose)
+
+
+@pytest.mark.parametrize("name,angle,pose", GRASP_HOLDS)
+def test_grasp_holds_during_placing_motions_on_the_kinematic_arm(
+        kinematic_world: SimWorld, name: str, angle: float, pose: int) -> None:
+    _placing_motions_hold(kinematic_world, name, angle, pose)
+
+
+def _placing_motions_hold(world: SimWorld, name: str, angle: float, pose: int) -> None:
     world.handover(HandoverSpec(object=name, in_hand_deg=angle, arm_pose=pose))
     p0, R0 = in_hand(world)
     q0 = world.arm_positions()
