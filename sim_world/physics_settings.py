@@ -6,8 +6,8 @@
   it; its frames are bitwise those of the world before ``fast`` existed.
 - ``fast``: the merged TIAGo (``tiago.robot_urdf(physics=True)``, sim_world/urdf_merge.py), the
   solver stopping at a residual of 1e-6, two-direction pyramid friction. Faster
-  (docs/SIMULATION.md, "Physics settings and their speed"); opt-in until the tables are re-run
-  on it.
+  (docs/SIMULATION.md, "Physics settings and their speed"); opt-in, as two household grasps
+  slip on it.
 - ``kinematic-arm``: the torso and the arm follow their position controllers kinematically and
   only the hand is a Bullet body (sim_world/arm.py), the solver stopping at a residual of 1e-6,
   Bullet's friction cone. Faster than ``fast`` and passing every check ``fast`` fails
@@ -39,7 +39,7 @@ class PhysicsSettings:
     solver_residual_threshold: float
     cone_friction: bool  # Bullet's friction cone; False: the two-direction pyramid
     # True: the torso and arm follow their controllers kinematically and only the hand is a
-    # Bullet body (sim_world/arm.py, KinematicArm); merged_model does not apply then.
+    # Bullet body (sim_world/arm.py, KinematicArm), its fixed links merged as merged_model's.
     kinematic_arm: bool = False
 
 
