@@ -97,9 +97,6 @@ class SimulatedArm:
     def before_step(self) -> None:
         """Bullet moves these joints itself."""
 
-    def after_step(self) -> None:
-        """Bullet moved these joints itself."""
-
     def close(self) -> None:
         """Nothing of its own to release."""
 
@@ -202,9 +199,6 @@ class KinematicArm:
         angular = [v * rate for v in _rotation_vector(goal_orientation, orientation)]
         bullet.resetBaseVelocity(hand, linear, angular)
         bullet.applyExternalForce(hand, -1, self._weight, position, pybullet.WORLD_FRAME)
-
-    def after_step(self) -> None:
-        """The hand moved itself."""
 
     def _move_joints(self) -> None:
         """The joints' next positions, and the hand's goal pose when they moved."""

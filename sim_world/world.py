@@ -251,7 +251,6 @@ class SimWorld:
             self._handover.before_step(self)
         self.arm.before_step()
         self.bullet.stepSimulation()
-        self.arm.after_step()
         self._steps += 1
         if self._steps % self._steps_per_sample == 0:
             self._sample()
