@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -88,6 +88,17 @@ class PadState:
     # (point (3,) world, normal force N) where something else (the table) presses the pad,
     # typically on its rim, outside the taxel grid
     edge_contacts: tuple[tuple[np.ndarray, float], ...] = ()
+
+
+@dataclass(frozen=True)
+class FrameDraws:
+    """What one frame takes from the pads' state at its instant (``MyrmexPads.draw``): the
+    noise (2, 16, 16) on [0, 1], and with the realistic read-out each pad's creep factor (2,)
+    and loaded flag (2,)."""
+
+    noise: np.ndarray
+    creep: np.ndarray | None = None
+    loaded: np.ndarray | None = None
 
 
 @dataclass
@@ -171,10 +182,35 @@ class MyrmexPads:
 
     def frame(self, pads: tuple[PadState, PadState], distance: DistanceFn,
               stamp: float = 0.0) -> TactileOutput:
-        force = self.pressure_field(pads, distance)
+        """The frame of ``pads`` at ``stamp``: ``render(pads, distance, draw(loads, stamp))``
+        with the pads' normal forces as ``loads``."""
+        return self.render(pads, distance, self.draw(_loads(pads), stamp))
+
+    def draw(self, loads: Sequence[float], stamp: float) -> FrameDraws:
+        """What the frame at ``stamp`` takes from the pads' state, in frame order: its noise
+        (the next draw of the noise stream) and, for the realistic read-out, the creep clocks
+        (``loads``: each pad's normal force from the object, N).
+
+        Every frame must be drawn, in order, whether or not it is rendered: then a rendered
+        frame is the same whichever of the others were rendered (``SimWorld`` renders a
+        frame only when it is read)."""
         if self.config.contact_model == "rigid":
-            return self.read_out(force)
-        return self.read_out(force, pads=pads, stamp=stamp)
+            return FrameDraws(noise=self._noise())
+        noise = self._noise()
+        factors, loaded = self._creep(loads, stamp)
+        return FrameDraws(noise=noise, creep=factors, loaded=loaded)
+
+    def _noise(self) -> np.ndarray:
+        """The next frame's noise (2, 16, 16): standard_normal * sd draws exactly what
+        normal(0, sd) draws, at less cost."""
+        noise = self._rng.standard_normal((2, ROWS, COLS))
+        noise *= self.config.noise_sd
+        return noise
+
+    def render(self, pads: tuple[PadState, PadState], distance: DistanceFn,
+               draws: FrameDraws) -> TactileOutput:
+        """The frame of ``pads`` with ``draws`` (``draw``'s for the same instant)."""
+        return self.read_out(self.pressure_field(pads, distance), draws=draws)
 
     def pressure_field(self, pads: tuple[PadState, PadState],
                        distance: DistanceFn) -> np.ndarray:
@@ -248,19 +284,20 @@ class MyrmexPads:
         return load
 
     def read_out(self, force: np.ndarray, *, pads: tuple[PadState, PadState] | None = None,
-                 stamp: float = 0.0) -> TactileOutput:
+                 stamp: float = 0.0, draws: FrameDraws | None = None) -> TactileOutput:
         """Foam blur, (realistic: read-out curve, gains, creep, hot rim taxels), bias, noise,
-        dead taxels, saturation and 12-bit quantisation."""
+        dead taxels, saturation and 12-bit quantisation. ``draws``: the frame's ``draw``;
+        without it, drawn here from ``pads`` (None: no realistic response) and ``stamp``."""
         cfg = self.config
+        if draws is None:
+            draws = (self.draw(_loads(pads), stamp) if pads is not None
+                     else FrameDraws(noise=self._noise()))
         value = blur_into(self._blur_padded, force.reshape(2, ROWS, COLS) / cfg.saturation_force,
                           edge=cfg.blur_edge, corner=cfg.blur_corner)
-        if pads is not None:
-            value = self._realistic_response(value, pads, stamp)
-        # standard_normal * sd draws exactly what normal(0, sd) draws, at less cost.
-        noise = self._rng.standard_normal(value.shape)
-        noise *= cfg.noise_sd
+        if draws.creep is not None:
+            value = self._realistic_response(value, draws)
         value = value + self._bias
-        value += noise
+        value += draws.noise
         value[self._dead] = 0.0
         np.maximum(value, 0.0, out=value)  # saturate to [0, 1]; cheaper than np.clip
         np.minimum(value, 1.0, out=value)
@@ -268,16 +305,15 @@ class MyrmexPads:
         pressure = 1.0 - raw.astype(np.float32) / np.float32(RAW_MAX)
         return TactileOutput(pressure=pressure, raw=raw)
 
-    def _realistic_response(self, force: np.ndarray, pads: tuple[PadState, PadState],
-                            stamp: float) -> np.ndarray:
-        """Voltage-divider read-out f / (f + f0), per-taxel gain, creep since loading, and
-        rim taxels that read high while the squeezed foam touches the pad's edge."""
+    def _creep(self, loads: Sequence[float],
+               stamp: float) -> tuple[np.ndarray, np.ndarray]:
+        """Each pad's creep factor since it was loaded (1 when unloaded) and whether it is
+        loaded, at ``stamp`` (``loads``: each pad's normal force, N); advances the loading
+        clocks."""
         cfg = self.config
-        value = force / (force + cfg.response_force) if cfg.response_force > 0 else force
-        value = value * self._gain_map
         factors, loaded = np.ones(2), np.zeros(2)
-        for index, pad in enumerate(pads):
-            if not pad.normal_force > LOADED_FORCE:
+        for index, load in enumerate(loads):
+            if not load > LOADED_FORCE:
                 self._loaded_since[index] = None
                 continue
             if self._loaded_since[index] is None:
@@ -286,13 +322,25 @@ class MyrmexPads:
             if cfg.creep:
                 held = stamp - self._loaded_since[index]
                 factors[index] = 1.0 + cfg.creep * math.log1p(held / cfg.creep_tau)
+        return factors, loaded
+
+    def _realistic_response(self, force: np.ndarray, draws: FrameDraws) -> np.ndarray:
+        """Voltage-divider read-out f / (f + f0), per-taxel gain, creep since loading, and
+        rim taxels that read high while the squeezed foam touches the pad's edge."""
+        cfg = self.config
+        value = force / (force + cfg.response_force) if cfg.response_force > 0 else force
+        value = value * self._gain_map
         # Per pad: times its creep factor (1 when unloaded), plus its hot rim while loaded.
-        value *= factors[:, None, None]
-        value += self._hot * loaded[:, None, None]
+        value *= draws.creep[:, None, None]
+        value += self._hot * draws.loaded[:, None, None]
         return value
 
 
 LOADED_FORCE = 0.5  # N: a pad squeezed at least this hard counts as loaded (creep, rim)
+
+
+def _loads(pads: tuple[PadState, PadState]) -> tuple[float, float]:
+    return pads[0].normal_force, pads[1].normal_force
 
 
 NO_OBJECT_GAP = 1.0  # m: a taxel with nothing in front of it (an infinite gap)

@@ -32,7 +32,7 @@ from sim_world.handover import (  # noqa: F401 - HandoverSpec/HandoverError/MAX_
     handover_placement,
     quaternion_xyzw,
 )
-from sim_world.myrmex import MyrmexConfig, MyrmexPads, PadState
+from sim_world.myrmex import DistanceFn, MyrmexConfig, MyrmexPads, PadState
 from sim_world.object_shapes import COLLISION_MARGIN, bullet_shapes
 from sim_world.objects import TESSELLATED, Catalogue, ObjectSpec, load_catalogue
 from sim_world.physics_client import PhysicsClient
@@ -41,6 +41,7 @@ from sim_world.physics_settings import (
     UnknownPhysics,
     physics_settings,
 )
+from sim_world.sample import Sample, link_pose, pad_normal_forces, pad_states
 from sim_world.sensor_profiles import (
     UnknownProfile,
     sensor_profile,
@@ -52,6 +53,11 @@ from sim_world.world_config import (
 
 PAD_FRICTION = 1.0
 TABLE_FRICTION = 0.6
+
+
+def _no_object(points: np.ndarray, _inward: np.ndarray) -> np.ndarray:
+    """The ``DistanceFn`` with nothing in the hand: every taxel infinitely far."""
+    return np.full(len(points), np.inf)
 
 
 @dataclass(frozen=True)
@@ -284,8 +290,7 @@ class SimWorld:
 
     def _link_pose(self, state: tuple) -> Pose:
         """The link frame of a ``getLinkState(s)`` row (world)."""
-        rotation = np.array(self.bullet.getMatrixFromQuaternion(state[5])).reshape(3, 3)
-        return Pose(np.array(state[4]), rotation)
+        return link_pose(state)
 
     def gripper_pose(self) -> Pose:
         return self.link_pose(self._grasp_link)
@@ -338,27 +343,40 @@ class SimWorld:
 
     # ------------------------------------------------------------------ sensors
     def _sample(self) -> None:
-        """Take the 100 Hz sample of both pads and the wrist F/T (one contact query each)."""
+        """Take the 100 Hz sample of both pads and the wrist F/T (one contact query each),
+        computed when read (sim_world/sample.py). Mesh objects (their distances are ray tests
+        against the live world) and sensor hooks (they may read the world) compute the frame
+        at once; wrench hooks, the wrench."""
         contacts = self._gripper_contacts()
         # Both pads and the grasp frame from one forward-kinematics query.
         links = self.bullet.getLinkStates(self.robot_id, [*self._pad_links, self._grasp_link],
                                           computeForwardKinematics=True)
-        pads = self._pad_states(contacts, links=links[:2])
-        output = self.pads.frame(pads, self._distance, stamp=self.time())
-        frame = TactileFrame(stamp=self.time(), pressure=output.pressure, raw=output.raw)
-        for hook in self.sensor_hooks:
-            frame = hook(self, frame)
-        self._frame = frame
-        wrench = self._wrench_from(contacts, gripper=self._link_pose(links[2]))
-        for wrench_hook in self.wrench_hooks:
-            wrench = wrench_hook(self, wrench)
-        self._wrench = wrench
+        stamp = self.time()
+        loads = pad_normal_forces(contacts, pad_links=self._pad_links, object_id=self.object_id)
+        noise = None
+        if self.config.wrench_noise_sd > 0:
+            noise = self._wrench_noise()
+        self._latest = sample = Sample(
+            stamp=stamp, contacts=contacts, links=links, pad_links=self._pad_links,
+            object_id=self.object_id, model=self.pads, draws=self.pads.draw(loads, stamp),
+            distance=self._distance_now(), wrench_noise=noise, tare=self._wrench_tare)
+        if self.sensor_hooks or (self.object_spec is not None
+                                 and self.object_spec.shape == "mesh"):
+            frame = sample.frame()
+            for hook in self.sensor_hooks:
+                frame = hook(self, frame)
+            sample.keep_frame(frame)
+        if self.wrench_hooks:
+            wrench = sample.wrench()
+            for wrench_hook in self.wrench_hooks:
+                wrench = wrench_hook(self, wrench)
+            sample.keep_wrench(wrench)
 
     def tactile(self) -> TactileFrame:
-        return self._frame
+        return self._latest.frame()
 
     def wrench(self) -> np.ndarray:
-        return self._wrench
+        return self._latest.wrench()
 
     def _gripper_contacts(self) -> list[tuple]:
         """Every contact point between a gripper link and the object or the table."""
@@ -377,29 +395,31 @@ class SimWorld:
         if links is None:
             links = self.bullet.getLinkStates(self.robot_id, self._pad_links,
                                               computeForwardKinematics=True)
-        states = []
-        for link, state in zip(self._pad_links, links, strict=True):
-            rotation = np.array(self.bullet.getMatrixFromQuaternion(state[5])).reshape(3, 3)
-            normal, tangential, shear = pad_forces(contacts, link, self.object_id)
-            edge = tuple((np.asarray(p[5]), p[9]) for p in contacts
-                         if p[3] == link and p[2] != self.object_id and p[9] > 0.0)
-            states.append(PadState(np.array(state[4]), rotation, normal, tangential, shear,
-                                   edge))
-        return tuple(states)  # type: ignore[return-value]
+        return pad_states(contacts, links, pad_links=self._pad_links, object_id=self.object_id)
 
     def _pad_contact_forces(self, link: int) -> tuple[float, np.ndarray, float]:
         return pad_forces(self._gripper_contacts(), link, self.object_id)
 
     def _distance(self, points: np.ndarray, inward: np.ndarray) -> np.ndarray:
-        if self.object_id is None or self.object_spec is None:
-            return np.full(len(points), np.inf)
+        """The pads' ``DistanceFn`` against the object where it is now."""
+        return self._distance_now()(points, inward)
+
+    def _distance_now(self) -> DistanceFn:
+        """The pads' ``DistanceFn`` against the object where it is at this instant (its pose
+        taken now, so the function may be called later; meshes' rays test the live world)."""
+        spec = self.object_spec
+        if self.object_id is None or spec is None:
+            return _no_object
+        if spec.shape == "mesh":
+            return self._ray_distance
         position, orientation = self.bullet.getBasePositionAndOrientation(self.object_id)
         rotation = np.array(self.bullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
-        origin = np.asarray(position) - rotation @ np.asarray(self.object_spec.com_offset)
-        local = (points - origin) @ rotation
-        if self.object_spec.shape != "mesh":
-            return self.object_spec.signed_distance(local)
-        return self._ray_distance(points, inward)
+        origin = np.asarray(position) - rotation @ np.asarray(spec.com_offset)
+
+        def distance(points: np.ndarray, _inward: np.ndarray) -> np.ndarray:
+            return spec.signed_distance((points - origin) @ rotation)
+
+        return distance
 
     def _ray_distance(self, points: np.ndarray, inward: np.ndarray) -> np.ndarray:
         """Mesh objects: rays from 1 mm behind the pad face to 6 mm in front of it."""
@@ -427,9 +447,13 @@ class SimWorld:
         """
         wrench = gripper_wrench(contacts, self.gripper_pose() if gripper is None else gripper)
         if self.config.wrench_noise_sd > 0:
-            sd = self.config.wrench_noise_sd
-            wrench = wrench + self._rng.normal(0.0, [sd] * 3 + [sd / 10] * 3)
+            wrench = wrench + self._wrench_noise()
         return wrench - self._wrench_tare
+
+    def _wrench_noise(self) -> np.ndarray:
+        """One reading's F/T noise (forces, then torques at a tenth of the force's spread)."""
+        sd = self.config.wrench_noise_sd
+        return self._rng.normal(0.0, [sd] * 3 + [sd / 10] * 3)
 
     @property
     def wrench_tare(self) -> np.ndarray:
@@ -440,7 +464,7 @@ class SimWorld:
     def tare_wrench(self) -> None:
         self._wrench_tare = np.zeros(6)
         self._wrench_tare = self._wrench_from(self._gripper_contacts())
-        self._wrench = np.zeros(6)
+        self._latest.keep_wrench(np.zeros(6))  # the latest sample reads zero, tared
 
     # ------------------------------------------------------------------ kinematics
     def kinematics_urdf(self) -> Path:
@@ -536,6 +560,7 @@ class SimWorld:
         self.handover_spec = spec
         self.release_height = None  # m above the table when first commanded open
         self.release_time = None
+        self.tactile()  # the latest frame is computed with the grasp it was taken in
         self.pads.reset(spec.seed)
         self._rng = np.random.default_rng([self.seed, spec.seed])
         self._handover = HandoverProcess(spec=spec, obj=obj, q=q, start=self.time(),

@@ -124,6 +124,46 @@ def test_same_seed_same_images_and_outcome() -> None:
     np.testing.assert_array_equal(images[0][1], images[1][1])
 
 
+def _frames_while_lowering(*, read_late_every: int | None) -> tuple[dict[float, np.ndarray],
+                                                                       float]:
+    """Raw frames by stamp while the torso lowers the held cuboid, and how far the object
+    moved, m. ``read_late_every``: only each n-th frame, read one physics step after its
+    instant (the object has moved on by then); None: every frame, read at its instant."""
+    world = SimWorld(seed=3)
+    world.handover(HandoverSpec(object="cuboid", in_hand_deg=15.0, arm_pose=1, seed=2))
+    world.command_torso(world.torso_position() - 0.05)
+    start = world.object_pose().position
+    frames = {}
+
+    def read() -> None:
+        frame = world.tactile()
+        frames[frame.stamp] = frame.raw.copy()
+
+    for sample in range(40):
+        world.step()
+        if read_late_every and sample > 0 and sample % read_late_every == 0:
+            read()  # the previous instant's frame, rendered now
+        for _ in range(world._steps_per_sample - 1):
+            world.step()
+        if read_late_every is None:
+            read()
+    moved = float(np.linalg.norm(world.object_pose().position - start))
+    world.close()
+    return frames, moved
+
+
+def test_a_frame_is_the_same_whenever_it_is_read_and_whichever_frames_were_read() -> None:
+    """Frames render when first read, from what their instant captured: one in three read a
+    step late equals the same instant's frame in a run that read every frame at once."""
+    every, moved = _frames_while_lowering(read_late_every=None)
+    some, _ = _frames_while_lowering(read_late_every=3)
+    assert moved > 0.005
+    assert len(some) == 13 and set(some) <= set(every)
+    for stamp, raw in some.items():
+        assert (raw < 4000).any(), "the pads see the held object"
+        np.testing.assert_array_equal(raw, every[stamp], err_msg=f"frame at {stamp} s")
+
+
 def test_a_contact_carrying_force_is_table_contact_at_a_positive_distance() -> None:
     """The table gives way by 0.1 mm under an object standing on it: for the next step the
     contact points lie above the table (distance > 0) but still carry the object's weight."""

@@ -1,9 +1,9 @@
 """``placing-bt bench world|episode|trees|campaign``: speed figures, ratios to same-run baselines.
 
-world:   physics-only steps/s; steps/s with both pads sampled at 100 Hz; one tactile frame pair
-         against a bare ``rayTestBatch`` of the same 512 rays, on the default (realistic) and
-         the ideal sensor profile, for a cylinder and a box; real-time factor of placing-like
-         motion (arm + torso) with tactile on.
+world:   physics-only steps/s; steps/s with both pads sampled at 100 Hz, every frame read; one
+         tactile frame pair against a bare ``rayTestBatch`` of the same 512 rays, on the
+         default (realistic) and the ideal sensor profile, for a cylinder and a box; real-time
+         factor of placing-like motion (arm + torso) with every tactile frame read.
          ``--compare-physics [NAME]``: instead, the physics alone, with the pads and the
          placing-like motion, each on the physics settings NAME (default ``fast``) and on the
          ``reference`` ones (sim_world/physics_settings.py), alternately in one run, and their
@@ -76,10 +76,18 @@ def _profile_frame_costs() -> dict[tuple[str, str], float]:
     return {key: min(values) for key, values in costs.items()}
 
 
-def _steps_per_second(world, steps: int) -> float:
-    started = time.perf_counter()
+def _step_reading(world, steps: int = 1) -> None:
+    """``steps`` physics steps, reading the tactile frame after each: a 100 Hz stream whose
+    every frame is read (a recording, serve-ros2), since the world renders a frame only when
+    it is read (a repeated read is the same frame, at no cost)."""
     for _ in range(steps):
         world.step()
+        world.tactile()
+
+
+def _steps_per_second(world, steps: int) -> float:
+    started = time.perf_counter()
+    _step_reading(world, steps)
     return steps / (time.perf_counter() - started)
 
 
@@ -154,7 +162,7 @@ def _placing_motion_rtf(world, seconds: float) -> float:
         s = (world.time() - t0) / seconds
         world.command_arm(q0 + 0.4 * np.sin(np.pi * s) * np.array([0, 0, 0, 0, 0, 0.5, 1.0]))
         world.command_torso(z0 - 0.02 * np.sin(np.pi * s))
-        world.advance(0.01)
+        _step_reading(world, round(0.01 / world.config.dt))
     return seconds / (time.perf_counter() - started)
 
 
@@ -183,7 +191,7 @@ def _motion_chunk(world, start: tuple, seconds: float) -> None:
         s = ((world.time() - t0) / seconds) % 1.0
         world.command_arm(q0 + 0.4 * np.sin(np.pi * s) * np.array([0, 0, 0, 0, 0, 0.5, 1.0]))
         world.command_torso(z0 - 0.02 * np.sin(np.pi * s))
-        world.advance(0.01)
+        _step_reading(world, round(0.01 / world.config.dt))
 
 
 def _chunk_times(kind: str, seconds: float, physics: str) -> dict[str, list]:
@@ -202,8 +210,7 @@ def _chunk_times(kind: str, seconds: float, physics: str) -> dict[str, list]:
             if kind == "motion":
                 _motion_chunk(world, starts[key], seconds)
             else:
-                for _ in range(round(CHUNK_SECONDS / world.config.dt)):
-                    world.step()
+                _step_reading(world, round(CHUNK_SECONDS / world.config.dt))
             times[key].append((time.perf_counter() - wall, time.process_time() - cpu))
     for world in worlds.values():
         world.close()
