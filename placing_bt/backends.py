@@ -3,9 +3,12 @@
 A backend is an object (or a module) with
 
 - ``name`` and ``summary`` (one line for ``--robot`` listings);
-- ``connect(seed=...) -> Connection``: a fresh robot for one trial (``seed`` drives whatever
-  randomness the backend has; a real robot may ignore it); ``check_connection`` refuses one
-  whose robot (or scene) lacks a member of its protocol, naming the members;
+- ``connect(seed=..., physics=None) -> Connection``: a fresh robot for one trial (``seed``
+  drives whatever randomness the backend has; a real robot may ignore it; ``physics``, when
+  given, names the simulated physics settings the trial asks for, so that a simulator builds
+  its world with them once; a backend without the keyword is called without it, see
+  ``connect``); ``check_connection`` refuses one whose robot (or scene) lacks a member of its
+  protocol, naming the members;
 - ``register_nodes()``: import the backend's own nodes so that they join the palette
   (the simulator's handover and ground-truth check); may do nothing;
 - ``injections()``: the backend's own fault kinds (``placing_bt.faults.Injection``; the
@@ -23,7 +26,10 @@ what the Robot must provide.
 
 from __future__ import annotations
 
+import functools
 import importlib
+import inspect
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
@@ -54,11 +60,21 @@ class Backend(Protocol):
     name: str
     summary: str
 
-    def connect(self, *, seed: int) -> Connection: ...
+    def connect(self, *, seed: int, physics: str | None = None) -> Connection: ...
 
     def register_nodes(self) -> None: ...
 
     def injections(self) -> Sequence[Any]: ...
+
+
+def connect(backend: Backend, *, seed: int, physics: str | None = None) -> Connection:
+    """``backend.connect``: with ``physics`` if given and its ``connect`` takes the keyword
+    (one written without it still connects, and a simulator that has it then builds its
+    world once, with the physics the trial's tree would otherwise switch to at the
+    handover)."""
+    if physics is not None and "physics" in inspect.signature(backend.connect).parameters:
+        return backend.connect(seed=seed, physics=physics)
+    return backend.connect(seed=seed)
 
 
 class UnknownBackend(ValueError):
@@ -100,6 +116,14 @@ _BUILT_IN = {"sim": "sim_world.backend:BACKEND", "ros2": "placing_ros2.backend:B
 
 
 def _declared() -> dict[str, str]:
+    return dict(_declared_on(tuple(sys.path)))
+
+
+@functools.lru_cache(maxsize=8)
+def _declared_on(path: tuple[str, ...]) -> dict[str, str]:
+    """The backends declared by the distributions found on ``path`` (``sys.path``): reading
+    every distribution's metadata costs tens of milliseconds, and a campaign's worker looks
+    its backend up for each trial, on a path that does not change."""
     declared = dict(_BUILT_IN)
     declared.update({point.name: point.value for point in entry_points(group=GROUP)})
     return declared

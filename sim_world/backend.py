@@ -17,10 +17,15 @@ class SimBackend:
     name = "sim"
     summary = "PyBullet TIAGo with two Myrmex pads, a table and the object catalogue"
 
-    def connect(self, *, seed: int) -> Connection:
+    def connect(self, *, seed: int, physics: str | None = None) -> Connection:
+        """A fresh world; built with the physics settings ``physics`` if it names some (an
+        unknown name builds the default world, and the handover that asks for it says why)."""
+        from sim_world.physics_settings import physics_problem
         from sim_world.world import SimWorld
+        from sim_world.world_config import WorldConfig
 
-        world = SimWorld(seed=seed)
+        known = physics is not None and physics_problem(physics) is None
+        world = SimWorld(seed=seed, config=WorldConfig(physics=physics) if known else None)
         return Connection(robot=world, scene=world, setup_kwargs={"world": world},
                           close=world.close)
 

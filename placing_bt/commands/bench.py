@@ -28,17 +28,13 @@ campaign: trials per minute on the pool vs on Ray (``placing_bt.commands.bench_c
 
 from __future__ import annotations
 
-import contextlib
-import functools
 import gc
 import statistics
 import sys
 import tempfile
 import time
-from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
-from unittest import mock
 
 import numpy as np
 
@@ -166,20 +162,6 @@ def _placing_motion_rtf(world, seconds: float) -> float:
     return seconds / (time.perf_counter() - started)
 
 
-@contextlib.contextmanager
-def built_with(physics: str) -> Iterator[None]:
-    """Every ``SimWorld`` made inside is built with the physics settings ``physics`` by default
-    (the backends and commands build their worlds with the default configuration), so that a
-    tree asking for them does not rebuild its world at the handover."""
-    from sim_world import world as world_module
-
-    real = world_module.WorldConfig
-    while isinstance(real, functools.partial):  # nested: the inner choice replaces the outer
-        real = real.func
-    with mock.patch.object(world_module, "WorldConfig", functools.partial(real, physics=physics)):
-        yield
-
-
 CHUNK_SECONDS = 0.1  # simulated per timed chunk of --compare-physics
 
 
@@ -256,8 +238,7 @@ def bench_episode_compare_physics(pairs: int, physics: str) -> None:
 
     def episode(key: str) -> None:
         started = time.process_time()
-        with built_with(key):
-            runs[key].append(run_trial(specs[key]).result)
+        runs[key].append(run_trial(specs[key]).result)
         cpu[key].append(runs[key][-1].sim_time_s / (time.process_time() - started))
 
     for _ in range(pairs):  # alternate, so that load on the machine hits both alike

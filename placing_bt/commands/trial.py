@@ -131,7 +131,8 @@ def run_trial(spec: TrialSpec, *, hooks: list[Hook] | None = None) -> Trial:
         loaded = load(spec)
         source = backend(spec.robot)
         with interrupts.deferred():  # a robot or a recording is never left half-made
-            connection = source.connect(seed=spec.seed or 0)
+            connection = backends.connect(source, seed=spec.seed or 0,
+                                          physics=spec.ports.get("physics"))
             try:
                 backends.check_connection(connection, backend=spec.robot)
             except backends.IncompleteBackend as error:
@@ -202,7 +203,9 @@ def _finish(spec: TrialSpec, result: PlacingResult, *, loaded: LoadedTree | None
             result.recording = str(spec.record)
             try:
                 if recorder is None:
-                    connection = connection or backend(spec.robot).connect(seed=spec.seed or 0)
+                    connection = connection or backends.connect(
+                        backend(spec.robot), seed=spec.seed or 0,
+                        physics=spec.ports.get("physics"))
                     recorder = Recorder(Path(spec.record), robot=connection.robot,
                                         scene=connection.scene,
                                         tree_root=loaded.root if loaded else _placeholder(spec))
