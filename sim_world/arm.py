@@ -17,12 +17,14 @@ either way.
     a fraction of a millimetre and the next step pulls it back (a stiff position-controlled
     arm);
   - the forward kinematics come from a second, kinematics-only Bullet client holding the
-    merged TIAGo (nothing there is simulated).
+    merged TIAGo (nothing there is simulated), one per thread, shared by its worlds.
 """
 
 from __future__ import annotations
 
 import math
+import threading
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -79,6 +81,41 @@ def _limits(bullet: Any, body: int, joints: dict[str, int]) -> tuple[JointLimits
     torso = bullet.getJointInfo(body, joints[TORSO_JOINT])
     return (JointLimits(np.array([i[8] for i in arm]), np.array([i[9] for i in arm])),
             (torso[8], torso[9]))
+
+
+@dataclass(frozen=True)
+class _Kinematics:
+    """A kinematics-only Bullet client holding the merged TIAGo: its torso and arm joints (in
+    the world's configuration order), the wrist joint and the limits."""
+
+    client: PhysicsClient
+    robot: int
+    joints: list[int]
+    wrist: int
+    arm_limits: JointLimits
+    torso_limits: tuple[float, float]
+
+
+_THREAD = threading.local()
+
+
+def _kinematics() -> _Kinematics:
+    """This thread's ``_Kinematics``, made on first use: every ``KinematicArm`` of the thread
+    shares it (each query sets all its joints first), since connecting a client and loading
+    the model cost more than a short trial's physics; one per thread, as a Bullet client is
+    not thread-safe."""
+    found = getattr(_THREAD, "kinematics", None)
+    if found is None:
+        client = PhysicsClient(connection_mode=pybullet.DIRECT)
+        robot = client.loadURDF(str(tiago.robot_urdf(physics=True, visuals=False)),
+                                useFixedBase=True)
+        joints = _joint_indices(client, robot)
+        arm_limits, torso_limits = _limits(client, robot, joints)
+        found = _THREAD.kinematics = _Kinematics(
+            client=client, robot=robot,
+            joints=[joints[TORSO_JOINT], *(joints[name] for name in ARM_JOINTS)],
+            wrist=joints["arm_7_joint"], arm_limits=arm_limits, torso_limits=torso_limits)
+    return found
 
 
 class SimulatedArm:
@@ -148,15 +185,12 @@ class KinematicArm:
                  torso_max_velocity: float) -> None:
         self._bullet, self._hand, self._rate = bullet, hand, 1.0 / dt
         self._torso_step = torso_max_velocity * dt
-        self._fk = PhysicsClient(connection_mode=pybullet.DIRECT)
-        self._fk_robot = self._fk.loadURDF(str(tiago.robot_urdf(physics=True, visuals=False)),
-                                           useFixedBase=True)
-        joints = _joint_indices(self._fk, self._fk_robot)
-        self._fk_joints = [joints[TORSO_JOINT], *(joints[name] for name in ARM_JOINTS)]
-        self._fk_wrist = joints["arm_7_joint"]
-        self.arm_limits, self.torso_limits = _limits(self._fk, self._fk_robot, joints)
-        self._lower = np.concatenate([[self.torso_limits[0]], self.arm_limits.lower])
-        self._upper = np.concatenate([[self.torso_limits[1]], self.arm_limits.upper])
+        kinematics = _kinematics()
+        self._fk, self._fk_robot = kinematics.client, kinematics.robot
+        self._fk_joints, self._fk_wrist = kinematics.joints, kinematics.wrist
+        self.arm_limits, self.torso_limits = kinematics.arm_limits, kinematics.torso_limits
+        self._lower = [self.torso_limits[0], *self.arm_limits.lower.tolist()]
+        self._upper = [self.torso_limits[1], *self.arm_limits.upper.tolist()]
         mass, _, inertia, position, orientation = bullet.getDynamicsInfo(hand, -1)[:5]
         self._inertial = (list(position), list(orientation))
         scale = HAND_MASS / mass  # the inertia scaled with the mass: the same radii of gyration
@@ -165,26 +199,28 @@ class KinematicArm:
         fingers = sum(bullet.getDynamicsInfo(hand, link)[0]
                       for link in range(bullet.getNumJoints(hand)))
         self._weight = [0.0, 0.0, GRAVITY * (HAND_MASS + fingers)]
-        self._q = np.zeros(8)
-        self._target = np.zeros(8)
+        # Plain float lists, torso first: eight values a step, where numpy costs more than it
+        # saves (the same IEEE operations either way).
+        self._q = [0.0] * 8
+        self._target = [0.0] * 8
         self._goal = self._base_pose(self._q)
 
     # ------------------------------------------------------------------ the joints
     def arm_positions(self) -> np.ndarray:
-        return self._q[1:].copy()
+        return np.array(self._q[1:])
 
     def torso_position(self) -> float:
-        return float(self._q[0])
+        return self._q[0]
 
     def command_arm(self, positions: np.ndarray) -> None:
-        self._target[1:] = positions
+        self._target[1:] = [float(value) for value in positions]
 
     def command_torso(self, position: float) -> None:
-        self._target[0] = position
+        self._target[0] = float(position)
 
     def reset(self, q: np.ndarray) -> None:
-        self._q = np.clip(np.asarray(q, dtype=float), self._lower, self._upper)
-        self._target = self._q.copy()
+        self._q = np.clip(np.asarray(q, dtype=float), self._lower, self._upper).tolist()
+        self._target = list(self._q)
         self._goal = self._base_pose(self._q)
         self._bullet.resetBasePositionAndOrientation(self._hand, *self._goal)
         self._bullet.resetBaseVelocity(self._hand, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
@@ -202,16 +238,16 @@ class KinematicArm:
 
     def _move_joints(self) -> None:
         """The joints' next positions, and the hand's goal pose when they moved."""
-        error = self._target - self._q
-        if np.abs(error).max() < ARRIVED:  # there: nothing moves
-            self._q = self._target.copy()
+        current, target = self._q, self._target
+        error = [goal - now for goal, now in zip(target, current, strict=True)]
+        if max(abs(value) for value in error) < ARRIVED:  # there: nothing moves
+            self._q = list(target)
             return
-        step = error
-        step[1:] *= ARM_POSITION_GAIN
-        step[0] = min(max(TORSO_POSITION_GAIN * step[0], -self._torso_step), self._torso_step)
-        # np.minimum/np.maximum: np.clip's result at several times the cost on 8 values.
-        q = np.minimum(np.maximum(self._q + step, self._lower), self._upper)
-        if (q - self._q).any():  # not held at a limit
+        torso = min(max(TORSO_POSITION_GAIN * error[0], -self._torso_step), self._torso_step)
+        steps = [torso, *(ARM_POSITION_GAIN * value for value in error[1:])]
+        q = [min(max(now + step, low), high) for now, step, low, high
+             in zip(current, steps, self._lower, self._upper, strict=True)]
+        if q != current:  # not held at a limit
             self._q = q
             self._goal = self._base_pose(q)
 
@@ -222,14 +258,14 @@ class KinematicArm:
         frame = self._bullet.multiplyTransforms(position, orientation, *inverse)
         return _pose(frame[0], frame[1], self._bullet)
 
-    def _base_pose(self, q: np.ndarray) -> tuple[list[float], list[float]]:
-        """The hand base's (inertial frame's) world pose for joint positions ``q`` (8,)."""
+    def _base_pose(self, q: list[float]) -> tuple[list[float], list[float]]:
+        """The hand base's (inertial frame's) world pose for joint positions ``q`` (8)."""
         self._fk.resetJointStatesMultiDof(self._fk_robot, self._fk_joints,
-                                          [[float(value)] for value in q])
+                                          [[value] for value in q])
         state = self._fk.getLinkState(self._fk_robot, self._fk_wrist,
                                       computeForwardKinematics=True)
         position, orientation = self._fk.multiplyTransforms(state[4], state[5], *self._inertial)
         return list(position), list(orientation)
 
     def close(self) -> None:
-        self._fk.disconnect()
+        """Nothing of its own to release: the kinematics client is shared (``_kinematics``)."""

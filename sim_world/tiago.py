@@ -11,6 +11,7 @@ Every link has an ``<inertial>``: PyBullet silently gives a link without one 1 k
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import re
 from dataclasses import dataclass
@@ -72,21 +73,32 @@ def robot_urdf(*, physics: bool = False, visuals: bool = True) -> Path:
     would give other physics); otherwise it is rewritten atomically, never through a symlink,
     so parallel workers may race here.
     """
+    data = _robot_bytes(physics=physics, visuals=visuals)
+    digest = hashlib.sha256(data).hexdigest()[:16]
+    return cached_file(f"tiago_myrmex_{digest}.urdf", data)
+
+
+# The models' bytes are built once per process (tens of milliseconds of XML work each, and
+# each world asks for them): they depend only on the installed TIAGo description.
+@functools.cache
+def _robot_bytes(*, physics: bool, visuals: bool) -> bytes:
     text = build_urdf_text()
     if physics:
         text = physics_model(text, movable=MOVING_JOINTS, keep=KEPT_FIXED_LINKS,
                              visuals=visuals)
-    data = text.encode("utf-8")
-    digest = hashlib.sha256(data).hexdigest()[:16]
-    return cached_file(f"tiago_myrmex_{digest}.urdf", data)
+    return text.encode("utf-8")
+
+
+@functools.cache
+def _hand_bytes(*, visuals: bool) -> bytes:
+    return physics_model(subtree(build_urdf_text(), root=HAND_ROOT), movable=FINGER_JOINTS,
+                         keep=KEPT_FIXED_LINKS, visuals=visuals).encode("utf-8")
 
 
 def hand_urdf(*, visuals: bool = True) -> Path:
     """The hand alone, in the per-user cache like ``robot_urdf``: ``HAND_ROOT`` (its base link)
     and everything below it, the fingers moving, fixed links merged but ``KEPT_FIXED_LINKS``."""
-    text = physics_model(subtree(build_urdf_text(), root=HAND_ROOT), movable=FINGER_JOINTS,
-                         keep=KEPT_FIXED_LINKS, visuals=visuals)
-    data = text.encode("utf-8")
+    data = _hand_bytes(visuals=visuals)
     digest = hashlib.sha256(data).hexdigest()[:16]
     return cached_file(f"tiago_myrmex_hand_{digest}.urdf", data)
 
