@@ -413,10 +413,11 @@ class SimWorld:
         if spec.shape == "mesh":
             return self._ray_distance
         position, orientation = self.bullet.getBasePositionAndOrientation(self.object_id)
-        rotation = np.array(self.bullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
-        origin = np.asarray(position) - rotation @ np.asarray(spec.com_offset)
 
         def distance(points: np.ndarray, _inward: np.ndarray) -> np.ndarray:
+            # The object's frame from the pose taken above, worked out only if called.
+            rotation = np.array(pybullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+            origin = np.asarray(position) - rotation @ np.asarray(spec.com_offset)
             return spec.signed_distance((points - origin) @ rotation)
 
         return distance
