@@ -1,4 +1,4 @@
-"""``placing-bt bench trees|episode --against REV``: this source against another revision's.
+"""``placing-bt bench trees|episode|world --against REV``: this source against another revision's.
 
 The loader moved from ``placing_bt/trees/`` into ``py_trees_btcpp`` at the merge e4ec800; its
 first parent is a revision from before. Each side measures in a child process on its own
@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from placing_bt.commands.bench import generated_tree_xml
-from placing_bt.commands.bench_against import tree_load_against
+from placing_bt.commands.bench_against import tree_load_against, world_against
 from placing_bt.commands.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,8 +35,38 @@ def test_a_revision_that_is_not_one_is_bad_input(capsys: pytest.CaptureFixture[s
 
 def test_against_is_refused_where_there_is_nothing_to_compare(
         capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "world", "--against", "HEAD"]) == 2
-    assert "--against is for trees and episode, not world" in capsys.readouterr().err
+    assert main(["bench", "campaign", "--against", "HEAD"]) == 2
+    assert "--against is for trees, episode and world, not campaign" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("arguments", "why"), [
+    (["world", "--physics", "kinematic-arm"], "it sets this source's physics in world or "
+                                              "episode --against REV"),
+    (["trees", "--against", "HEAD", "--physics", "kinematic-arm"], "it sets this source's"),
+    (["episode", "--against", "HEAD", "--physics", "no-such"], "unknown physics 'no-such'"),
+])
+def test_physics_is_refused_where_it_sets_nothing_or_names_none(
+        arguments: list[str], why: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", *arguments]) == 2
+    error = capsys.readouterr().err
+    assert f"--physics {arguments[-1]}: {why}" in error and "Traceback" not in error
+
+
+def test_world_against_a_revision_times_this_source_on_the_physics_asked_for(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """HEAD's source runs its default physics, this one kinematic-arm: the physics alone is
+    several times faster here, so the printed ratio says which side ran what."""
+    world_against("HEAD", rounds=1, seconds=0.5, physics="kinematic-arm")
+    out = capsys.readouterr().out
+    assert "this source on the 'kinematic-arm' physics" in out
+    figures = {}
+    for label in ("physics only", "with pads at 100 Hz", "placing-like motion"):
+        found = re.search(rf"{label}: +([0-9.]+) against +([0-9.]+) = ([0-9.]+) x", out)
+        assert found, out
+        ours, theirs, ratio = (float(value) for value in found.groups())
+        assert ratio == pytest.approx(ours / theirs, abs=0.01)
+        figures[label] = ratio
+    assert figures["physics only"] > 1.5
 
 
 @pytest.mark.skipif(not _has(BEFORE_THE_SPLIT), reason="a checkout without that history")

@@ -7,14 +7,16 @@ world:   physics-only steps/s; steps/s with both pads sampled at 100 Hz, every f
          ``--compare-physics [NAME]``: instead, the physics alone, with the pads and the
          placing-like motion, each on the physics settings NAME (default ``fast``) and on the
          ``reference`` ones (sim_world/physics_settings.py), alternately in one run, and their
-         ratios.
+         ratios. ``--against REV [--physics NAME]``: instead, the same three on this source
+         (on NAME) and on git revision REV's, alternately in child processes, by CPU time.
 episode: a full oracle placing run of trees/place_cylinder.xml: real-time factor, the
          executive's share (ticking + blackboard) of the wall time, the 20-seed IK time, and
          the wall time with ``--record``, ``--groot`` (a client polling at 20 Hz) and
          ``--btlog`` against without. ``--compare-physics [NAME]``: instead, episodes on NAME
          and on the ``reference`` physics alternately, and the ratio. ``--against REV``: instead,
          the episode on this source and on git revision REV's, alternately
-         (``placing_bt.commands.bench_against``), and the ratio.
+         (``placing_bt.commands.bench_against``), and the ratio; ``--physics NAME``: this
+         source's episode on those physics settings.
 trees:   loading a generated 16,000-node tree file (unnamed siblings, the loader's worst case)
          against lxml parsing the same bytes and against constructing as many py_trees
          behaviours the default way (our nodes skip its uuid4 and logger until first use:
@@ -444,19 +446,21 @@ def bench_tree_scripting(loads: int = 150) -> None:
 
 
 def main(what: str, *, seconds: float = 10.0, pairs: int = 3,
-         against: str | None = None, compare_physics: str | None = None) -> int:
+         against: str | None = None, compare_physics: str | None = None,
+         physics: str | None = None) -> int:
     """Run the benchmark ``what``; an interrupt ends it at once, with no figures
-    (``compare_physics``: the physics settings to compare with the reference ones)."""
+    (``compare_physics``: the physics settings to compare with the reference ones;
+    ``physics``: this source's physics settings against the revision ``against``)."""
     try:
         return _run(what, seconds=seconds, pairs=pairs, against=against,
-                    compare_physics=compare_physics)
+                    compare_physics=compare_physics, physics=physics)
     except KeyboardInterrupt:
         print(f"placing-bt bench {what}: interrupted, no figures", file=sys.stderr)
         return interrupts.EXIT_INTERRUPTED
 
 
 def _run(what: str, *, seconds: float, pairs: int, against: str | None,
-         compare_physics: str | None) -> int:
+         compare_physics: str | None, physics: str | None) -> int:
     if what == "campaign":
         from placing_bt.commands.bench_campaign import bench_campaign
 
@@ -468,7 +472,11 @@ def _run(what: str, *, seconds: float, pairs: int, against: str | None,
     elif what == "episode" and against:
         from placing_bt.commands.bench_against import episode_against
 
-        episode_against(against, rounds=pairs)
+        episode_against(against, rounds=pairs, physics=physics)
+    elif what == "world" and against:
+        from placing_bt.commands.bench_against import world_against
+
+        world_against(against, rounds=pairs, seconds=seconds, physics=physics)
     elif what == "world":
         bench_world(seconds)
     elif what == "trees":

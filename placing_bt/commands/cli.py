@@ -4,7 +4,7 @@
                         [--record FILE.rrd] [--json FILE] [--max-sim-time S] [--robot NAME]
     placing-bt nodes [--groot FILE [TREE ...]] [--robot NAME]
     placing-bt trees                  the shipped trees: TREE may be one of their names
-    placing-bt bench world|episode|trees|campaign|ros2 [--against REV]
+    placing-bt bench world|episode|trees|campaign|ros2 [--against REV [--physics NAME]]
     placing-bt serve-ros2 [--robot-config FILE] [--fault KIND] [--report FILE]
     placing-bt collect --objects cylinder,cuboid --samples-per-object 800 --seed S --out DIR
     placing-bt calibrate [--sensor realistic|ideal] [--grasps N]
@@ -223,10 +223,19 @@ def cmd_bench(args: argparse.Namespace) -> int:
             print(f"placing-bt bench: --compare-physics {args.compare_physics}: {problem}",
                   file=sys.stderr)
             return 2
-    if args.against is not None and args.what not in ("trees", "episode"):
-        print(f"placing-bt bench: --against is for trees and episode, not {args.what}",
+    if args.against is not None and args.what not in ("trees", "episode", "world"):
+        print(f"placing-bt bench: --against is for trees, episode and world, not {args.what}",
               file=sys.stderr)
         return 2
+    if args.physics is not None:
+        from sim_world.physics_settings import physics_problem
+
+        problem = physics_problem(args.physics)
+        if problem is None and (args.against is None or args.what == "trees"):
+            problem = "it sets this source's physics in world or episode --against REV"
+        if problem is not None:
+            print(f"placing-bt bench: --physics {args.physics}: {problem}", file=sys.stderr)
+            return 2
     if args.against is not None and args.compare_physics:
         print("placing-bt bench: --against and --compare-physics are two comparisons; "
               "choose one", file=sys.stderr)
@@ -240,7 +249,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
             print(f"placing-bt bench: {error}", file=sys.stderr)
             return 2
     return bench.main(args.what, seconds=args.seconds, pairs=args.pairs,
-                      against=args.against, compare_physics=args.compare_physics)
+                      against=args.against, compare_physics=args.compare_physics,
+                      physics=args.physics)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -287,8 +297,11 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--pairs", type=inputs.count, default=3,
                        help="episode: plain/recorded episode pairs (best of them counts)")
     bench.add_argument("--against", metavar="REV",
-                       help="trees, episode: also time this git revision's source, "
+                       help="trees, episode, world: also time this git revision's source, "
                             "alternately in child processes")
+    bench.add_argument("--physics", metavar="NAME",
+                       help="world, episode --against REV: this source's physics settings "
+                            "(REV runs its own default)")
     bench.add_argument("--compare-physics", nargs="?", const="fast", metavar="NAME",
                        help="world, episode: the physics settings NAME (default fast) against "
                             "the reference ones, alternately in one run; --pairs repeats")
