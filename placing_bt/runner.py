@@ -39,7 +39,7 @@ class RunResult:
     failure_reason: str | None
     sim_time_s: float
     wall_time_s: float
-    tick_wall_time_s: float  # executive overhead: ticking + blackboard
+    tick_wall_time_s: float  # ticking + blackboard, with what the nodes' robot calls cost
     ticks: int
     tree: str = ""
     failures: list[str] = field(default_factory=list)

@@ -194,9 +194,9 @@ class MyrmexPads:
         Every frame must be drawn, in order, whether or not it is rendered: then a rendered
         frame is the same whichever of the others were rendered (``SimWorld`` renders a
         frame only when it is read)."""
-        if self.config.contact_model == "rigid":
-            return FrameDraws(noise=self._noise())
         noise = self._noise()
+        if self.config.contact_model == "rigid":
+            return FrameDraws(noise=noise)
         factors, loaded = self._creep(loads, stamp)
         return FrameDraws(noise=noise, creep=factors, loaded=loaded)
 

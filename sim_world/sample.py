@@ -82,6 +82,10 @@ class Sample:
         return pad_states(self.contacts, self.links[:2], pad_links=self.pad_links,
                           object_id=self.object_id)
 
+    @property
+    def frame_computed(self) -> bool:
+        return self._frame is not None
+
     def frame(self) -> TactileFrame:
         if self._frame is None:
             output = self.model.render(self.pads(), self.distance, self.draws)

@@ -13,6 +13,7 @@ on the table (the next handover brings a new one), ``put_on_table`` stands scene
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -111,6 +112,9 @@ class SimWorld:
         self._wrench_tare = np.zeros(6)
         self.sensor_hooks: list = []  # callables (world, TactileFrame) -> TactileFrame (faults)
         self.wrench_hooks: list = []  # callables (world, wrench (6,)) -> wrench (faults)
+        # Wall seconds spent computing the frames read so far (the readers pay for them:
+        # bench episode tells them apart from the executive's own ticking).
+        self.frame_seconds = 0.0
         self._sample()
 
     # ------------------------------------------------------------------ sensor profile
@@ -373,7 +377,13 @@ class SimWorld:
             sample.keep_wrench(wrench)
 
     def tactile(self) -> TactileFrame:
-        return self._latest.frame()
+        sample = self._latest
+        if sample.frame_computed:
+            return sample.frame()
+        started = time.perf_counter()
+        frame = sample.frame()
+        self.frame_seconds += time.perf_counter() - started
+        return frame
 
     def wrench(self) -> np.ndarray:
         return self._latest.wrench()

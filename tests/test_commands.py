@@ -171,8 +171,10 @@ def test_bench_episode_prints_the_readmes_figures(capsys: pytest.CaptureFixture[
                         rf"factor {NUMBER} \(best of 1\)", out)
     assert episode, out
     overhead = re.search(rf"executive overhead \(ticking \+ blackboard\): {NUMBER} s = "
-                         rf"{NUMBER}% of the episode", out)
+                         rf"{NUMBER}% of the episode; the ticks also took {NUMBER} s computing "
+                         rf"the simulated frames the nodes read", out)
     assert overhead and 0.0 < float(overhead.group(2)) < 100.0
+    assert float(overhead.group(3)) > 0.0  # the descent reads a frame every tick
     record = re.search(rf"with --record: {NUMBER} s wall = {NUMBER} x without \(best of 1 each\);"
                        rf" {NUMBER} MB, {NUMBER} MB per sim s", out)
     assert record and float(record.group(3)) > 0.0

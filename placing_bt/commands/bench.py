@@ -292,8 +292,10 @@ def bench_episode(pairs: int = 3) -> None:
     b, size = min(recorded, key=lambda r: r[0]["wall_time_s"])
     print(f"episode: {a['status']}, {a['sim_time_s']:.2f} s simulated in {a['wall_time_s']:.2f} s"
           f" wall: real-time factor {a['sim_time_s'] / a['wall_time_s']:.1f} (best of {pairs})")
-    print(f"executive overhead (ticking + blackboard): {a['tick_wall_time_s']:.3f} s = "
-          f"{100 * a['tick_wall_time_s'] / a['wall_time_s']:.1f}% of the episode")
+    own = a["tick_wall_time_s"] - a["frame_s"]
+    print(f"executive overhead (ticking + blackboard): {own:.3f} s = "
+          f"{100 * own / a['wall_time_s']:.1f}% of the episode; the ticks also took "
+          f"{a['frame_s']:.3f} s computing the simulated frames the nodes read")
     ratio = b["wall_time_s"] / a["wall_time_s"]
     print(f"with --record: {b['wall_time_s']:.2f} s wall = {ratio:.2f} x without (best of "
           f"{pairs} each); {size / 1e6:.2f} MB, {size / 1e6 / b['sim_time_s']:.2f} MB per sim s")

@@ -133,9 +133,11 @@ def watched_trial(spec: Any, *, folder: Path, variant: str) -> dict[str, Any]:
     session = Session(port=port, btlog=folder / "run.btlog" if variant == "btlog" else None,
                       palette=palette(spec.robot), meter=clock)
     marks: list[float] = []  # the tick thread's CPU time when the episode starts
+    robots: list[Any] = []
 
-    def mark(*_args: Any) -> None:
+    def mark(_loaded: Any, robot: Any, _runner: Any) -> None:
         marks.append(time.thread_time())
+        robots.append(robot)
 
     hooks = [mark] if variant == "plain" else [mark, session]
     out = folder / "r.json"
@@ -155,7 +157,9 @@ def watched_trial(spec: Any, *, folder: Path, variant: str) -> dict[str, Any]:
              "hook_calls": clock.calls,
              "server_cpu_s": server.thread_cpu_s if server is not None else 0.0,
              "client_cpu_s": poller.thread_cpu_s if poller else 0.0,
-             "replies": poller.replies if poller else 0}
+             "replies": poller.replies if poller else 0,
+             # the simulated pads' frames the nodes read, computed inside their ticks
+             "frame_s": getattr(robots[0], "frame_seconds", 0.0)}
     costs["others_cpu_s"] = costs["cpu_s"] - (ended - main_cpu)  # every other thread's
     trial.result.write(out)
     result = json.loads(out.read_text())
