@@ -61,11 +61,12 @@ def test_world_against_a_revision_times_this_source_on_the_physics_asked_for(
     assert "this source on the 'kinematic-arm' physics" in out
     figures = {}
     for label in ("physics only", "with pads at 100 Hz", "placing-like motion"):
-        found = re.search(rf"{label}: +([0-9.]+) against +([0-9.]+) = ([0-9.]+) x", out)
+        found = re.search(rf"{label}: +([0-9.]+) against +([0-9.]+) = ([0-9.]+) x \(median of "
+                          rf"the rounds' ratios ([0-9.]+) x\)", out)
         assert found, out
-        ours, theirs, ratio = (float(value) for value in found.groups())
+        ours, theirs, ratio, paired = (float(value) for value in found.groups())
         assert ratio == pytest.approx(ours / theirs, abs=0.01)
-        figures[label] = ratio
+        figures[label] = paired
     assert figures["physics only"] > 1.5
 
 

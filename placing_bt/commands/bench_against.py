@@ -5,11 +5,12 @@ the source of git revision REV, alternately, each in a child interpreter of its 
 REV's files (``git archive``) are unpacked into a temporary folder; a child with that folder
 first on its path measures and prints its figure as one JSON line, then a child with this
 checkout's source does the same, and so on, so that the machine's load hits both alike. The
-fastest measurement of each counts (load only ever adds time). The children use only what
-every revision of the project has: ``placing_bt.commands.trial``'s ``palette``, ``load_tree``
-and ``run_trial``, the shipped ``trees/place_cylinder.xml`` of their own source, and
-``sim_world.world``'s ``SimWorld``, ``WorldConfig`` and ``HandoverSpec``; a loader that moved
-between packages is found wherever the revision has it.
+fastest measurement of each counts (load only ever adds time), and beside it the median of
+the rounds' ratios (each round's two measurements are neighbours in time). The children use
+only what every revision of the project has: ``placing_bt.commands.trial``'s ``palette``,
+``load_tree`` and ``run_trial``, the shipped ``trees/place_cylinder.xml`` of their own
+source, and ``sim_world.world``'s ``SimWorld``, ``WorldConfig`` and ``HandoverSpec``; a
+loader that moved between packages is found wherever the revision has it.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tarfile
@@ -179,11 +181,12 @@ def episode_against(revision: str, *, rounds: int = 3, physics: str | None = Non
     mine = min(ours, key=lambda figure: figure["wall_time_s"])
     old = min(theirs, key=lambda figure: figure["wall_time_s"])
     same = {(f["status"], f["sim_time_s"], f["ticks"]) for f in ours + theirs}
+    paired = _median_ratio(ours, theirs, "wall_time_s")
     print(f"episode against '{revision}' (best of {rounds} each, alternating child processes): "
           f"this source{_on(physics)} {mine['wall_time_s']:.2f} s wall, '{revision}' "
-          f"{old['wall_time_s']:.2f} s = {mine['wall_time_s'] / old['wall_time_s']:.3f} x; "
-          f"executive overhead {mine['tick_wall_time_s']:.3f} s vs "
-          f"{old['tick_wall_time_s']:.3f} s")
+          f"{old['wall_time_s']:.2f} s = {mine['wall_time_s'] / old['wall_time_s']:.3f} x "
+          f"(median of the {rounds} rounds' ratios {paired:.3f} x); executive overhead "
+          f"{mine['tick_wall_time_s']:.3f} s vs {old['tick_wall_time_s']:.3f} s")
     print("  both simulated the same: " + ("yes, " if len(same) == 1 else "NO: ")
           + "; ".join(f"{status}, {sim:.2f} s, {ticks} ticks" for status, sim, ticks in
                       sorted(same)))
@@ -204,4 +207,12 @@ def world_against(revision: str, *, rounds: int = 3, seconds: float = 3.0,
     for key, label in labels.items():
         mine = max(figure[key] for figure in ours)
         old = max(figure[key] for figure in theirs)
-        print(f"{label + ':':<22} {mine:6.2f} against {old:6.2f} = {mine / old:.2f} x")
+        print(f"{label + ':':<22} {mine:6.2f} against {old:6.2f} = {mine / old:.2f} x (median "
+              f"of the rounds' ratios {_median_ratio(ours, theirs, key):.2f} x)")
+
+
+def _median_ratio(ours: list[dict], theirs: list[dict], key: str) -> float:
+    """The median over the rounds of this source's figure ``key`` over the revision's in the
+    same round: on a machine whose speed drifts, neighbours in time compare best."""
+    return statistics.median(mine[key] / old[key] for mine, old in zip(ours, theirs,
+                                                                        strict=True))
