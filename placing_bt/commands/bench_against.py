@@ -196,7 +196,7 @@ def world_against(revision: str, *, rounds: int = 3, seconds: float = 3.0,
                   physics: str | None = None) -> None:
     """Print ``bench world``'s three real-time factors (by CPU time) here (on the physics
     settings ``physics`` if given) and at ``revision``, and each ratio (this source's over
-    the revision's, the best of ``rounds`` of each)."""
+    the revision's: of the best of ``rounds`` of each, and the median of the rounds')."""
     ours, theirs = alternate(revision, _WORLD, [str(seconds)], rounds=rounds,
                              ours_only=(physics,) if physics else ())
     print(f"world against '{revision}' (best of {rounds} x {seconds:g} s simulated each, "
