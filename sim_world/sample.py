@@ -17,8 +17,10 @@ detector's descent); a recording reads every one.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pybullet
@@ -26,6 +28,8 @@ import pybullet
 from placing_bt.robot import Pose, TactileFrame
 from sim_world.contact_loads import gripper_wrench, pad_forces
 from sim_world.myrmex import DistanceFn, FrameDraws, MyrmexPads, PadState
+from sim_world.object_bodies import OBJECT_GROUP
+from sim_world.objects import ObjectSpec
 
 
 def pad_states(contacts: list[tuple], links: Sequence[tuple], *, pad_links: Sequence[int],
@@ -49,6 +53,46 @@ def pad_normal_forces(contacts: list[tuple], *, pad_links: Sequence[int],
     in the same order (the same bits), without the rest of the pads' states."""
     return tuple(sum(p[9] for p in contacts if p[3] == link and p[2] == object_id)
                  for link in pad_links)  # type: ignore[return-value]
+
+
+def object_distance(bullet: Any, object_id: int | None,
+                    spec: ObjectSpec | None) -> DistanceFn:
+    """The pads' ``DistanceFn`` against the object ``object_id`` (of ``spec``) where it is at
+    this instant: its pose is taken now, so the function may be called later. A mesh object's
+    distances are rays cast against the live world, so they must be taken at once."""
+    if object_id is None or spec is None:
+        return _no_object
+    if spec.shape == "mesh":
+        return functools.partial(_ray_distance, bullet, object_id)
+    position, orientation = bullet.getBasePositionAndOrientation(object_id)
+
+    def distance(points: np.ndarray, _inward: np.ndarray) -> np.ndarray:
+        # The object's frame from the pose taken above, worked out only if called.
+        rotation = np.array(pybullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+        origin = np.asarray(position) - rotation @ np.asarray(spec.com_offset)
+        return spec.signed_distance((points - origin) @ rotation)
+
+    return distance
+
+
+def _no_object(points: np.ndarray, _inward: np.ndarray) -> np.ndarray:
+    """The ``DistanceFn`` with nothing in the hand: every taxel infinitely far."""
+    return np.full(len(points), np.inf)
+
+
+def _ray_distance(bullet: Any, object_id: int, points: np.ndarray,
+                  inward: np.ndarray) -> np.ndarray:
+    """Mesh objects: rays from 1 mm behind the pad face to 6 mm in front of it."""
+    behind, reach = 0.001, 0.006
+    inward = np.repeat(inward, len(points) // len(inward), axis=0)  # one normal per pad
+    starts = points - behind * inward
+    ends = points + reach * inward
+    hits = bullet.rayTestBatch(starts.tolist(), ends.tolist(), collisionFilterMask=OBJECT_GROUP)
+    distance = np.full(len(points), np.inf)
+    for index, hit in enumerate(hits):
+        if hit[0] == object_id:
+            distance[index] = hit[2] * (behind + reach) - behind
+    return distance
 
 
 def link_pose(state: tuple) -> Pose:

@@ -34,15 +34,15 @@ from sim_world.handover import (  # noqa: F401 - HandoverSpec/HandoverError/MAX_
     quaternion_xyzw,
 )
 from sim_world.myrmex import DistanceFn, MyrmexConfig, MyrmexPads, PadState
-from sim_world.object_shapes import COLLISION_MARGIN, bullet_shapes
-from sim_world.objects import TESSELLATED, Catalogue, ObjectSpec, load_catalogue
+from sim_world.object_bodies import create_body
+from sim_world.objects import Catalogue, ObjectSpec, load_catalogue
 from sim_world.physics_client import PhysicsClient
 from sim_world.physics_settings import (
     PhysicsSettings,
     UnknownPhysics,
     physics_settings,
 )
-from sim_world.sample import Sample, link_pose, pad_normal_forces, pad_states
+from sim_world.sample import Sample, link_pose, object_distance, pad_normal_forces, pad_states
 from sim_world.sensor_profiles import (
     UnknownProfile,
     sensor_profile,
@@ -54,11 +54,6 @@ from sim_world.world_config import (
 
 PAD_FRICTION = 1.0
 TABLE_FRICTION = 0.6
-
-
-def _no_object(points: np.ndarray, _inward: np.ndarray) -> np.ndarray:
-    """The ``DistanceFn`` with nothing in the hand: every taxel infinitely far."""
-    return np.full(len(points), np.inf)
 
 
 @dataclass(frozen=True)
@@ -415,36 +410,8 @@ class SimWorld:
         return self._distance_now()(points, inward)
 
     def _distance_now(self) -> DistanceFn:
-        """The pads' ``DistanceFn`` against the object where it is at this instant (its pose
-        taken now, so the function may be called later; meshes' rays test the live world)."""
-        spec = self.object_spec
-        if self.object_id is None or spec is None:
-            return _no_object
-        if spec.shape == "mesh":
-            return self._ray_distance
-        position, orientation = self.bullet.getBasePositionAndOrientation(self.object_id)
-
-        def distance(points: np.ndarray, _inward: np.ndarray) -> np.ndarray:
-            # The object's frame from the pose taken above, worked out only if called.
-            rotation = np.array(pybullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
-            origin = np.asarray(position) - rotation @ np.asarray(spec.com_offset)
-            return spec.signed_distance((points - origin) @ rotation)
-
-        return distance
-
-    def _ray_distance(self, points: np.ndarray, inward: np.ndarray) -> np.ndarray:
-        """Mesh objects: rays from 1 mm behind the pad face to 6 mm in front of it."""
-        behind, reach = 0.001, 0.006
-        inward = np.repeat(inward, len(points) // len(inward), axis=0)  # one normal per pad
-        starts = points - behind * inward
-        ends = points + reach * inward
-        hits = self.bullet.rayTestBatch(starts.tolist(), ends.tolist(),
-                                        collisionFilterMask=OBJECT_GROUP)
-        distance = np.full(len(points), np.inf)
-        for index, hit in enumerate(hits):
-            if hit[0] == self.object_id:
-                distance[index] = hit[2] * (behind + reach) - behind
-        return distance
+        """The pads' ``DistanceFn`` against the held object where it is at this instant."""
+        return object_distance(self.bullet, self.object_id, self.object_spec)
 
     def _wrench_from(self, contacts: list[tuple], *, gripper: Pose | None = None) -> np.ndarray:
         """Wrist F/T: the contact loads on the gripper, in the gripper frame, about its origin
@@ -500,49 +467,9 @@ class SimWorld:
                      rotation: np.ndarray) -> int:
         """Create the object with its frame at ``position``/``rotation`` (world)."""
         self.remove_object()
-        body = self._create_body(spec, position, rotation)
+        body = create_body(self.bullet, spec, position, rotation)
         self.object_id, self.object_spec = body, spec
         return body
-
-    def _create_body(self, spec: ObjectSpec, position: np.ndarray,
-                     rotation: np.ndarray) -> int:
-        b = self.bullet
-        com = np.asarray(spec.com_offset)
-        # Bullet puts a body's base frame at its centre of mass: shift the shapes by -com.
-        collision, visual = self._object_shapes(spec, frame=list(-com))
-        body = b.createMultiBody(
-            baseMass=spec.mass, baseCollisionShapeIndex=collision,
-            baseVisualShapeIndex=visual, basePosition=list(position + rotation @ com),
-            baseOrientation=quaternion_xyzw(rotation))
-        b.changeDynamics(body, -1, lateralFriction=spec.friction, frictionAnchor=1,
-                         rollingFriction=0.0, spinningFriction=0.001)
-        b.setCollisionFilterGroupMask(body, -1, OBJECT_GROUP | DEFAULT_GROUP, ALL_GROUPS)
-        return body
-
-    def _object_shapes(self, spec: ObjectSpec, frame: list[float]) -> tuple[int, int]:
-        b, colour = self.bullet, [*spec.colour, 1]
-        if spec.shape == "box":
-            half = [s / 2 for s in spec.size]
-            return (b.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half,
-                                           collisionFramePosition=frame),
-                    b.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=colour,
-                                        visualFramePosition=frame))
-        if spec.shape == "cylinder":
-            return (b.createCollisionShape(pybullet.GEOM_CYLINDER, radius=spec.radius,
-                                           height=spec.size[2], collisionFramePosition=frame),
-                    b.createVisualShape(pybullet.GEOM_CYLINDER, radius=spec.radius,
-                                        length=spec.size[2], rgbaColor=colour,
-                                        visualFramePosition=frame))
-        if spec.shape in TESSELLATED:
-            return bullet_shapes(b, kind=spec.shape, frame=frame, colour=colour,
-                                 collision=spec.convex_parts(inset=COLLISION_MARGIN),
-                                 visual=spec.convex_parts())
-        scale = [spec.mesh_scale] * 3
-        return (b.createCollisionShape(pybullet.GEOM_MESH, fileName=str(spec.mesh),
-                                       meshScale=scale, collisionFramePosition=frame),
-                b.createVisualShape(pybullet.GEOM_MESH, fileName=str(spec.mesh),
-                                    meshScale=scale, rgbaColor=colour,
-                                    visualFramePosition=frame))
 
     def remove_object(self) -> None:
         if self.object_id is not None:
@@ -684,7 +611,8 @@ class SimWorld:
         # Lowest point of the bounding box along world z, so that it rests on the table top.
         depth = float(np.abs(rotation[2]) @ (np.asarray(spec.size) / 2))
         position = np.array([xy[0], xy[1], self.config.table.height + depth + 1e-4])
-        self.kept_objects.append(KeptObject(self._create_body(spec, position, rotation), spec))
+        body = create_body(self.bullet, spec, position, rotation)
+        self.kept_objects.append(KeptObject(body, spec))
 
     def _free_objects(self) -> list[KeptObject]:
         """The kept objects, and the current one once it is out of the gripper."""
@@ -724,6 +652,4 @@ class SimWorld:
         except pybullet.error:
             pass
 
-
-DEFAULT_GROUP, OBJECT_GROUP, ALL_GROUPS = 1, 2, 0xFFFF
 

@@ -120,8 +120,9 @@ def bench_world(seconds: float) -> None:
 
 def _mesh_frame_cost() -> tuple[float, float]:
     """A mesh box held like the cuboid: its frame pair (rays) against the bare rays."""
+    from sim_world.object_bodies import OBJECT_GROUP
     from sim_world.objects import load_catalogue, write_box_mesh
-    from sim_world.world import OBJECT_GROUP, HandoverSpec, SimWorld
+    from sim_world.world import HandoverSpec, SimWorld
 
     with tempfile.TemporaryDirectory() as folder:
         write_box_mesh(Path(folder) / "box.obj", (0.05, 0.05, 0.15))
