@@ -134,9 +134,6 @@ class SimulatedArm:
     def before_step(self) -> None:
         """Bullet moves these joints itself."""
 
-    def close(self) -> None:
-        """Nothing of its own to release."""
-
     def arm_positions(self) -> np.ndarray:
         return np.array([s[0] for s in self._bullet.getJointStates(self._robot, self._arm)])
 
@@ -266,6 +263,3 @@ class KinematicArm:
                                       computeForwardKinematics=True)
         position, orientation = self._fk.multiplyTransforms(state[4], state[5], *self._inertial)
         return list(position), list(orientation)
-
-    def close(self) -> None:
-        """Nothing of its own to release: the kinematics client is shared (``_kinematics``)."""

@@ -168,8 +168,6 @@ class SimWorld:
                                     solverResidualThreshold=settings.solver_residual_threshold,
                                     enableConeFriction=int(settings.cone_friction),
                                     deterministicOverlappingPairs=1)
-        if getattr(self, "arm", None) is not None:  # a rebuild (use_physics): the old arm's
-            self.arm.close()  # kinematics client goes with it
         if settings.kinematic_arm:
             self.robot_id = b.loadURDF(str(tiago.hand_urdf(visuals=self._gui)),
                                        flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
@@ -646,7 +644,6 @@ class SimWorld:
         return sorted(near, key=lambda item: item[1])
 
     def close(self) -> None:
-        self.arm.close()
         try:
             self.bullet.disconnect()
         except pybullet.error:

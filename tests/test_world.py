@@ -143,7 +143,7 @@ def _frames_while_lowering(*, read_late_every: int | None) -> tuple[dict[float, 
         world.step()
         if read_late_every and sample > 0 and sample % read_late_every == 0:
             read()  # the previous instant's frame, rendered now
-        for _ in range(world._steps_per_sample - 1):
+        for _ in range(round(world.config.sample_period / world.config.dt) - 1):
             world.step()
         if read_late_every is None:
             read()
